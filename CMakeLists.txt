@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.25)
+project(treerecon VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(TREERECON_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TREERECON_BUILD_BENCH "Build the Google Benchmark binaries" OFF)
+option(TREERECON_BUILD_FUZZ "Build libFuzzer targets (clang only)" OFF)
+option(TREERECON_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(TreereconHelpers)
+
+# Dependencies: Debian packages only (scripts/setup-deps.sh).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nanoflann REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(TBB REQUIRED)
+find_package(Threads REQUIRED)
+
+# Modules, in dependency order. One static library per folder under src/.
+treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
+treerecon_module(mesh DEPS treerecon::core)
+
+add_subdirectory(apps/treerecon)
+
+if(TREERECON_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TREERECON_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(TREERECON_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,6 @@
+file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(treerecon ${cli_sources})
+get_property(modules GLOBAL PROPERTY TREERECON_MODULES)
+target_link_libraries(treerecon PRIVATE ${modules} CLI11::CLI11)
+treerecon_warnings(treerecon)
+treerecon_sanitize(treerecon)

@@ -1,0 +1,13 @@
+# libFuzzer targets: one per reader. Build with clang: cmake --preset fuzz
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "TREERECON_BUILD_FUZZ needs clang (CXX=clang++)")
+endif()
+file(GLOB fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
+get_property(modules GLOBAL PROPERTY TREERECON_MODULES)
+foreach(src ${fuzz_sources})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE ${modules})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+endforeach()

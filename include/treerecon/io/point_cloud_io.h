@@ -1,0 +1,23 @@
+#pragma once
+// Point-cloud readers and writers. The format follows the file extension:
+//   in:  .ply (ASCII, binary little/big endian, any property types), .xyz .txt .asc .csv
+//        (space/tab/comma separated, optional header line, extra columns ignored),
+//        .las (1.0-1.4, point formats 0-10, scale and offset applied). .laz is rejected with
+//        an error that says how to decompress it.
+//   out: .ply (binary little endian), .xyz (ASCII x y z [nx ny nz]).
+// Errors: IoError (cannot open/read/write), InputError (malformed; names the line or element).
+#include <string>
+
+#include "treerecon/core/point_cloud.h"
+
+namespace treerecon {
+
+PointCloud read_point_cloud(const std::string& path);
+void write_point_cloud(const std::string& path, const PointCloud& cloud);
+
+// Format-specific entry points (the dispatcher above calls these).
+PointCloud read_ply_point_cloud(const std::string& path);
+PointCloud read_xyz_point_cloud(const std::string& path);
+PointCloud read_las_point_cloud(const std::string& path);
+
+}  // namespace treerecon

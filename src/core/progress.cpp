@@ -1,0 +1,75 @@
+#include "treerecon/core/progress.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+
+namespace treerecon {
+
+Progress::Progress(bool quiet) : quiet_(quiet), tty_(::isatty(STDERR_FILENO) == 1) {}
+
+Progress& Progress::silent() {
+  static Progress p(true);
+  return p;
+}
+
+void Progress::begin(const std::string& step, std::size_t total) {
+  if (quiet_) return;
+  std::lock_guard lock(mutex_);
+  step_ = step;
+  total_ = total;
+  last_decile_ = -1;
+  start_ = std::chrono::steady_clock::now();
+  if (tty_) {
+    std::fprintf(stderr, "\r\033[K%s", step_.c_str());
+  } else {
+    std::fprintf(stderr, "%s\n", step_.c_str());
+  }
+  std::fflush(stderr);
+}
+
+void Progress::update(std::size_t done) {
+  if (quiet_ || total_ == 0) return;
+  std::lock_guard lock(mutex_);
+  const int decile = static_cast<int>(10.0 * static_cast<double>(done) / static_cast<double>(total_));
+  const auto now = std::chrono::steady_clock::now();
+  if (tty_) {
+    if (now - last_draw_ < std::chrono::milliseconds(100)) return;
+    last_draw_ = now;
+    std::fprintf(stderr, "\r\033[K%s %3.0f%%", step_.c_str(),
+                 100.0 * static_cast<double>(done) / static_cast<double>(total_));
+  } else {
+    if (decile <= last_decile_ || decile >= 10) return;
+    last_decile_ = decile;
+    std::fprintf(stderr, "%s %d%%\n", step_.c_str(), decile * 10);
+  }
+  std::fflush(stderr);
+}
+
+void Progress::end() {
+  if (quiet_) return;
+  std::lock_guard lock(mutex_);
+  const std::chrono::duration<double> d = std::chrono::steady_clock::now() - start_;
+  if (tty_) {
+    std::fprintf(stderr, "\r\033[K%s done (%.2f s)\n", step_.c_str(), d.count());
+  } else {
+    std::fprintf(stderr, "%s done (%.2f s)\n", step_.c_str(), d.count());
+  }
+  std::fflush(stderr);
+  total_ = 0;
+}
+
+void Progress::message(const std::string& line) {
+  if (quiet_) return;
+  std::lock_guard lock(mutex_);
+  std::fprintf(stderr, "%s%s\n", tty_ ? "\r\033[K" : "", line.c_str());
+  std::fflush(stderr);
+}
+
+void Progress::warn(const std::string& line) {
+  std::lock_guard lock(mutex_);
+  std::fprintf(stderr, "%swarning: %s\n", tty_ && !quiet_ ? "\r\033[K" : "", line.c_str());
+  std::fflush(stderr);
+}
+
+}  // namespace treerecon

@@ -1,0 +1,18 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+list(APPEND test_sources ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
+add_executable(treerecon_tests ${test_sources})
+get_property(modules GLOBAL PROPERTY TREERECON_MODULES)
+target_link_libraries(treerecon_tests PRIVATE ${modules} GTest::gtest GTest::gtest_main GTest::gmock)
+target_include_directories(treerecon_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# Fixtures made by us, the real data shared beside the project (tests skip when absent), and the CLI.
+target_compile_definitions(treerecon_tests PRIVATE
+  TREERECON_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  TREERECON_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  TREERECON_CLI="$<TARGET_FILE:treerecon>")
+add_dependencies(treerecon_tests treerecon)
+treerecon_warnings(treerecon_tests)
+treerecon_sanitize(treerecon_tests)
+gtest_discover_tests(treerecon_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "TREERECON_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
