@@ -6,6 +6,7 @@
 //        an error that says how to decompress it.
 //   out: .ply (binary little endian), .xyz (ASCII x y z [nx ny nz]).
 // Errors: IoError (cannot open/read/write), InputError (malformed; names the line or element).
+#include <cstddef>
 #include <string>
 
 #include "treerecon/core/point_cloud.h"
@@ -13,6 +14,16 @@
 namespace treerecon {
 
 PointCloud read_point_cloud(const std::string& path);
+
+// Reading options. By default a point with a NaN/inf coordinate (or normal) is an InputError
+// naming the line or vertex; with drop_non_finite such points are skipped and counted.
+struct ReadOptions {
+  bool drop_non_finite = false;
+};
+struct ReadStats {
+  std::size_t dropped_non_finite = 0;
+};
+PointCloud read_point_cloud(const std::string& path, const ReadOptions& options, ReadStats* stats = nullptr);
 void write_point_cloud(const std::string& path, const PointCloud& cloud);
 
 // Format-specific entry points (the dispatcher above calls these).

@@ -1,0 +1,158 @@
+// LAS 1.0-1.4 reader (ASPRS LAS specification 1.4 R15, public header block and point data
+// record formats 0-10). Coordinates: X = Xint * scale + offset. Extra bytes per record
+// (record length above the standard size) and VLR/EVLR contents are ignored.
+#include <cmath>
+#include <cstring>
+
+#include "io/readers.h"
+#include "treerecon/core/error.h"
+#include "treerecon/core/file.h"
+#include "treerecon/io/point_cloud_io.h"
+
+namespace treerecon {
+namespace io {
+
+namespace {
+
+template <class T>
+T get(const std::uint8_t* data, std::size_t offset) {
+  T v;
+  std::memcpy(&v, data + offset, sizeof(T));  // LAS is little endian, as is the host
+  return v;
+}
+
+// Standard record size and RGB offset (-1: none) per point data record format.
+constexpr int kRecordSize[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
+constexpr int kRgbOffset[11] = {-1, -1, 20, 28, -1, 28, -1, 30, 30, -1, 30};
+
+std::string num(std::uint64_t v) { return std::to_string(v); }
+
+}  // namespace
+
+std::string laz_advice() {
+  return "LAZ (compressed LAS) is not supported; decompress it first, e.g. `laszip -i in.laz -o out.las` "
+         "(LAStools) or `pdal translate in.laz out.las` (PDAL)";
+}
+
+PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                 const ReadOptions& options, ReadStats* stats) {
+  (void)options;  // LAS coordinates are integers: always finite
+  if (size == 0) throw InputError(source, "empty file");
+  if (size < 4 || std::memcmp(data, "LASF", 4) != 0) {
+    throw InputError(source, "not a LAS file (the signature is not 'LASF')");
+  }
+  if (size < 227) {
+    throw InputError(source, "truncated LAS header: " + num(size) + " bytes, the public header block needs 227");
+  }
+  const int major = data[24];
+  const int minor = data[25];
+  if (major != 1 || minor > 4) {
+    throw InputError(source, "LAS version " + std::to_string(major) + "." + std::to_string(minor) +
+                                 " is not supported (1.0-1.4)");
+  }
+  const auto header_size = get<std::uint16_t>(data, 94);
+  const auto point_offset = get<std::uint32_t>(data, 96);
+  const int format_byte = data[104];
+  const auto record_length = get<std::uint16_t>(data, 105);
+  const std::size_t min_header = minor >= 4 ? 375 : minor == 3 ? 235 : 227;
+  if (header_size < min_header) {
+    throw InputError(source, "LAS 1." + std::to_string(minor) + " header size " + num(header_size) +
+                                 " is too small (at least " + num(min_header) + ")");
+  }
+  if (header_size > size) {
+    throw InputError(source, "header size " + num(header_size) + " is larger than the file (" + num(size) + " bytes)");
+  }
+  if (format_byte & 0xC0) {
+    throw InputError(source, "point data format " + std::to_string(format_byte) +
+                                 " has the compression bit set (LAZ data). " + laz_advice());
+  }
+  const int format = format_byte;
+  if (format > 10) {
+    throw InputError(source, "point data record format " + std::to_string(format) + " is not supported (LAS defines 0-10)");
+  }
+  if (record_length < kRecordSize[format]) {
+    throw InputError(source, "point record length " + num(record_length) + " is shorter than format " +
+                                 std::to_string(format) + " needs (" + std::to_string(kRecordSize[format]) + ")");
+  }
+  if (point_offset < header_size) {
+    throw InputError(source, "offset to point data " + num(point_offset) + " lies inside the header (" +
+                                 num(header_size) + " bytes)");
+  }
+  if (point_offset > size) {
+    throw InputError(source, "offset to point data " + num(point_offset) + " is past the end of the file (" +
+                                 num(size) + " bytes)");
+  }
+  std::uint64_t count = get<std::uint32_t>(data, 107);
+  if (minor >= 4) {
+    const auto count64 = get<std::uint64_t>(data, 247);
+    if (count64 != 0 || format >= 6) count = count64;
+    if (count == 0) count = get<std::uint32_t>(data, 107);
+  }
+  if (count == 0) throw InputError(source, "no points (the header's point count is 0)");
+  const std::size_t available = (size - point_offset) / record_length;
+  if (count > available) {
+    throw InputError(source, "truncated: the header promises " + num(count) + " points of " + num(record_length) +
+                                 " bytes but the file holds only " + num(available));
+  }
+  const double scale[3] = {get<double>(data, 131), get<double>(data, 139), get<double>(data, 147)};
+  const double offset[3] = {get<double>(data, 155), get<double>(data, 163), get<double>(data, 171)};
+  for (int k = 0; k < 3; ++k) {
+    const char axis = static_cast<char>('X' + k);
+    if (!std::isfinite(scale[k]) || scale[k] == 0) {
+      throw InputError(source, std::string(1, axis) + " scale factor " + std::to_string(scale[k]) + " is not usable");
+    }
+    if (!std::isfinite(offset[k])) throw InputError(source, std::string(1, axis) + " offset is not finite");
+  }
+
+  const auto n = static_cast<std::size_t>(count);
+  PointCloud cloud;
+  auto& pos = cloud.positions();
+  pos.resize(n);
+  auto& inten = cloud.intensity();
+  inten.resize(n);
+  const int rgb_at = kRgbOffset[format];
+  std::vector<std::uint16_t> rgb16;
+  if (rgb_at >= 0) rgb16.resize(3 * n);
+  const std::uint8_t* rec = data + point_offset;
+  auto world = [&](const std::uint8_t* r) {
+    return Eigen::Vector3d(get<std::int32_t>(r, 0) * scale[0] + offset[0], get<std::int32_t>(r, 4) * scale[1] + offset[1],
+                           get<std::int32_t>(r, 8) * scale[2] + offset[2]);
+  };
+  const Eigen::Vector3d origin = choose_origin(world(rec));
+  cloud.set_origin(origin);
+  std::uint16_t max_rgb = 0;
+  for (std::size_t i = 0; i < n; ++i, rec += record_length) {
+    pos[i] = (world(rec) - origin).cast<float>();
+    if (!pos[i].allFinite()) {
+      throw InputError(source, "point " + num(i) + ": coordinates overflow (check the header's scale and offset)");
+    }
+    inten[i] = static_cast<float>(get<std::uint16_t>(rec, 12));
+    if (rgb_at >= 0) {
+      for (int k = 0; k < 3; ++k) {
+        const auto c = get<std::uint16_t>(rec, static_cast<std::size_t>(rgb_at + 2 * k));
+        rgb16[3 * i + static_cast<std::size_t>(k)] = c;
+        max_rgb = std::max(max_rgb, c);
+      }
+    }
+  }
+  if (rgb_at >= 0) {
+    // The spec stores 16-bit colour; many writers put 8-bit values in it. Scale only if needed.
+    const int shift = max_rgb > 255 ? 8 : 0;
+    auto& col = cloud.colors();
+    col.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) col[i][static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(rgb16[3 * i + static_cast<std::size_t>(k)] >> shift);
+    }
+  }
+  if (stats) stats->dropped_non_finite = 0;
+  return cloud;
+}
+
+}  // namespace io
+
+PointCloud read_las_point_cloud(const std::string& path) {
+  const auto bytes = read_file_bytes(path);
+  return io::parse_las_point_cloud(bytes.data(), bytes.size(), path);
+}
+
+}  // namespace treerecon
