@@ -455,7 +455,7 @@ Skeleton parse_ply_skeleton(const std::uint8_t* data, std::size_t size, const st
           }
         }
         if (a == b) throw InputError(source, "edge " + std::to_string(r.record_index()) + " joins vertex " + fmt_value(a) + " to itself");
-        if (edges.size() >= n) {
+        if (edges.size() + 1 > n - 1) {  // a forest on n nodes has at most n - 1 edges
           throw InputError(source, "the edges form a cycle: " + std::to_string(edges.size() + 1) + " edges for " +
                                        std::to_string(n) + " nodes (a tree has " + std::to_string(n - 1) + ")");
         }
