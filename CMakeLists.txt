@@ -26,6 +26,12 @@ find_package(TinyGLTF REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
 
+# Fuzzing: instrument every module (coverage + ASan/UBSan), not only the fuzz executables.
+if(TREERECON_BUILD_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Modules, in dependency order. One static library per folder under src/.
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
