@@ -434,7 +434,7 @@ void Reader::decode_ascii_record() {
     // Each entry takes at least two bytes ("0 "), so this bound rejects lying counts early.
     if (count > static_cast<double>(size_ - pos_)) {
       throw InputError(source_, "line " + std::to_string(line_) + ": " + e.name + " " + std::to_string(record_) +
-                                    ": list " + prop.name + " claims " + std::to_string(static_cast<std::uint64_t>(count)) +
+                                    ": list " + prop.name + " claims " + std::to_string(static_cast<std::uint64_t>(std::min(count, 1e18))) +
                                     " entries, more than the rest of the file holds");
     }
     auto& values = lists_[i];

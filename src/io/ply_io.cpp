@@ -294,7 +294,7 @@ std::vector<Mesh> parse_ply_meshes(const std::uint8_t* data, std::size_t size, c
       }
     } else if (static_cast<int>(ei) == fi && fl >= 0) {
       r.seek_element(ei);
-      mesh.indices.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(r.reservable(), 1u << 26)) * 3);
+      mesh.indices.reserve(static_cast<std::size_t>(r.reservable()) * 3);  // bounded by the bytes left
       while (r.next_record()) {
         const auto idx = r.list(static_cast<std::size_t>(fl));
         if (idx.size() < 3) {
