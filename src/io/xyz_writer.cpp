@@ -31,37 +31,42 @@ void write_xyz(const std::string& path, const PointCloud& cloud, char sep) {
     }
     const bool world = !cloud.origin().isZero();
     const auto& o = cloud.origin();
-    char buf[2048];  // fixed notation of 1e308 takes ~316 chars; 3 of them fit
+    std::string line;
+    // Appends one number; 400 chars hold the fixed form of any double (1e308 takes ~316).
+    auto put = [&line](auto v, auto... format) {
+      char tmp[400];
+      const auto r = std::to_chars(tmp, tmp + sizeof(tmp), v, format...);
+      line.append(tmp, r.ptr);
+    };
     for (std::size_t i = 0; i < cloud.size(); ++i) {
-      char* p = buf;
-      char* const e = buf + sizeof(buf);
+      line.clear();
       const auto& q = cloud.positions()[i];
       for (int k = 0; k < 3; ++k) {
-        if (k > 0) *p++ = sep;
+        if (k > 0) line += sep;
         if (world) {
-          p = std::to_chars(p, e, o[k] + static_cast<double>(q[k]), std::chars_format::fixed, 6).ptr;
+          put(o[k] + static_cast<double>(q[k]), std::chars_format::fixed, 6);
         } else {
-          p = std::to_chars(p, e, q[k]).ptr;
+          put(q[k]);
         }
       }
       if (cloud.has_colors()) {
         for (auto c : cloud.colors()[i]) {
-          *p++ = sep;
-          p = std::to_chars(p, e, static_cast<unsigned>(c)).ptr;
+          line += sep;
+          put(static_cast<unsigned>(c));
         }
       }
       if (cloud.has_normals()) {
         for (int k = 0; k < 3; ++k) {
-          *p++ = sep;
-          p = std::to_chars(p, e, cloud.normals()[i][k]).ptr;
+          line += sep;
+          put(cloud.normals()[i][k]);
         }
       }
       if (cloud.has_intensity()) {
-        *p++ = sep;
-        p = std::to_chars(p, e, cloud.intensity()[i]).ptr;
+        line += sep;
+        put(cloud.intensity()[i]);
       }
-      *p++ = '\n';
-      w.text({buf, static_cast<std::size_t>(p - buf)});
+      line += '\n';
+      w.text(line);
     }
     w.flush();
   });
