@@ -1,0 +1,22 @@
+#pragma once
+// Checks shared by the mesh writers (internal to the io module).
+#include <string>
+#include <vector>
+
+#include "treerecon/core/mesh.h"
+
+namespace treerecon::io {
+
+// Throws InputError naming `path` (and the mesh, when there are several or it has a name) if a
+// mesh cannot be written faithfully: Mesh::validate failures, no triangles, non-finite origin,
+// normals or UVs, material factors outside [0, 1], textures that are not PNG, or a material
+// range naming a material that does not exist.
+void check_meshes_for_writing(const std::string& path, const std::vector<Mesh>& meshes);
+
+// "mesh 'tree_LOD1': " when a label helps, else "".
+std::string mesh_label(const std::vector<Mesh>& meshes, std::size_t i);
+
+// True if `bytes` start with the 8-byte PNG signature.
+bool is_png(const std::vector<std::uint8_t>& bytes);
+
+}  // namespace treerecon::io
