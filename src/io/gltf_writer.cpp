@@ -14,21 +14,13 @@
 
 #include "io/formats.h"
 #include "io/mesh_checks.h"
+#include "io/number_text.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 
 namespace treerecon::io {
 
 namespace {
-
-// A float factor as the double with the same shortest text, so JSON reads 0.9, not 0.8999999761.
-double tidy(float f) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, f);
-  double d = 0;
-  std::from_chars(buf, r.ptr, d);
-  return d;
-}
 
 bool same_material(const Material& a, const Material& b) {
   return a.name == b.name && a.base_color == b.base_color && a.metallic == b.metallic &&

@@ -21,4 +21,13 @@ inline std::string number_text(T value) {
   return s;
 }
 
+// A float as the double with the same shortest text: 0.9f -> 0.9, not 0.89999997615814209.
+inline double tidy(float f) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, f);
+  double d = 0;
+  std::from_chars(buf, r.ptr, d);
+  return d;
+}
+
 }  // namespace treerecon::io

@@ -55,7 +55,8 @@ std::string mtl_text(const std::vector<MtlEntry>& entries) {
     line("Kd", {m.base_color[0], m.base_color[1], m.base_color[2]});
     line("Ks", {0.0f, 0.0f, 0.0f});
     // Blender's importer reads roughness = 1 - sqrt(Ns / 1000); invert it.
-    line("Ns", {1000.0f * (1.0f - m.roughness) * (1.0f - m.roughness)});
+    const double smooth = 1.0 - tidy(m.roughness);
+    line("Ns", {static_cast<float>(1000.0 * smooth * smooth)});
     line("d", {m.base_color[3]});
     t += "illum 1\n";
     // PBR extension (Pr, Pm), read by Blender and other modern importers.
