@@ -104,12 +104,16 @@ std::unordered_map<std::string, Material> read_mtl(const fs::path& mtl_path) {
     const LineError fail(path, line_no);
     auto numbers = [&](std::size_t want) {
       std::vector<float> v;
-      for (std::size_t i = 1; i < tok.size() && v.size() < want; ++i) {
+      for (std::size_t i = 1; i < tok.size(); ++i) {
         double d;
-        if (!parse_double(tok[i], d) || !std::isfinite(d)) fail("'" + std::string(tok[0]) + "' needs numbers");
+        if (v.size() == want || !parse_double(tok[i], d) || !std::isfinite(d)) break;
         v.push_back(static_cast<float>(d));
       }
-      if (v.size() < want) fail("'" + std::string(tok[0]) + "' needs " + std::to_string(want) + " numbers");
+      if (v.size() < want) {
+        std::string what(tok[0]);  // built by appending: GCC 12 -Wrestrict misfires on "'" + string
+        what.append(" needs ").append(std::to_string(want)).append(" finite numbers");
+        fail(what);
+      }
       return v;
     };
     const std::string_view key = tok[0];
