@@ -9,6 +9,13 @@ packages=(
   libtbb-dev libgtest-dev libgmock-dev libbenchmark-dev
 )
 
+# The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.
+validator_dir="$(cd "$(dirname "$0")/.." && pwd)/tools/gltf-validator"
+if command -v npm >/dev/null 2>&1 && [ ! -f "$validator_dir/node_modules/gltf-validator/package.json" ]; then
+  npm ci --prefix "$validator_dir" --no-audit --no-fund --loglevel=error ||
+    echo "setup-deps: glTF validator not installed (npm ci failed); the validator test will skip"
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
