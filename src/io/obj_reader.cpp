@@ -170,11 +170,41 @@ struct CornerHash {
   }
 };
 
+constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+
 struct Building {
   Mesh mesh;
   bool from_object = false;
   std::vector<Corner> corners;  // per local vertex
-  std::unordered_map<Corner, std::uint32_t, CornerHash> index;
+
+  // Local vertex for a corner, adding it if new. Fast path: a dense table by position index
+  // (over the span this mesh uses) holding the first corner seen per position; other corners
+  // of a position (seams: same v, other vt/vn) and far-off positions go to a hash map.
+  std::uint32_t vertex(const Corner& c) {
+    const auto v = static_cast<std::uint64_t>(c.v);
+    if (dense_.empty() && corners.empty()) base_ = v;
+    if (v >= base_) {
+      const std::uint64_t slot = v - base_;
+      if (slot >= dense_.size() && slot < 4 * corners.size() + 65536) dense_.resize(slot + 1 + slot / 2, kNone);
+      if (slot < dense_.size()) {
+        std::uint32_t& d = dense_[slot];
+        if (d == kNone) return d = add(c);
+        if (corners[d] == c) return d;
+      }
+    }
+    const auto [it, fresh] = index_.emplace(c, 0u);
+    if (fresh) it->second = add(c);
+    return it->second;
+  }
+
+ private:
+  std::uint32_t add(const Corner& c) {
+    corners.push_back(c);
+    return static_cast<std::uint32_t>(corners.size() - 1);
+  }
+  std::uint64_t base_ = 0;
+  std::vector<std::uint32_t> dense_;
+  std::unordered_map<Corner, std::uint32_t, CornerHash> index_;
 };
 
 }  // namespace
@@ -272,12 +302,8 @@ std::vector<Mesh> read_obj_meshes(const std::string& path) {
         };
         const Corner c{resolve(ref[0], v.size(), "vertex"), resolve(ref[1], vt.size(), "texture coordinate"),
                        resolve(ref[2], vn.size(), "normal")};
-        const auto [it, fresh] = b.index.emplace(c, static_cast<std::uint32_t>(b.corners.size()));
-        if (fresh) {
-          if (b.corners.size() == 0xFFFFFFFFu) fail("too many vertices in one mesh");
-          b.corners.push_back(c);
-        }
-        face.push_back(it->second);
+        if (b.corners.size() >= kNone - 1) fail("too many vertices in one mesh");
+        face.push_back(b.vertex(c));
       }
       Mesh& m = b.mesh;
       if (!material.empty() || !m.submeshes.empty()) {
