@@ -29,7 +29,7 @@ find_package(Threads REQUIRED)
 # Modules, in dependency order. One static library per folder under src/.
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
-treerecon_module(mesh DEPS treerecon::core)
+treerecon_module(mesh DEPS treerecon::core TBB::tbb)
 
 add_subdirectory(apps/treerecon)
 

@@ -1,0 +1,101 @@
+// Procedural bark detail texture: tileable value noise (Perlin 1985 style lattice noise with
+// smoothstep interpolation) warped into vertical furrows, encoded once as PNG.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "treerecon/core/random.h"
+#include "treerecon/mesh/tube_mesher.h"
+
+#define STB_IMAGE_WRITE_STATIC
+#define STB_IMAGE_WRITE_IMPLEMENTATION
+#include <stb/stb_image_write.h>
+
+namespace treerecon {
+
+namespace {
+
+constexpr int kWidth = 256;   // u, around the branch
+constexpr int kHeight = 512;  // v, along the branch
+constexpr double kPi = 3.14159265358979323846;
+
+// Value noise on a periodic lattice so the texture tiles in u and v.
+class TileNoise {
+ public:
+  TileNoise(int period_x, int period_y, std::uint64_t seed) : px_(period_x), py_(period_y) {
+    Rng rng(seed);
+    values_.resize(static_cast<std::size_t>(px_ * py_));
+    for (auto& v : values_) v = rng.uniform();
+  }
+  // x, y in [0, 1): one period each.
+  double at(double x, double y) const {
+    const double fx = x * px_, fy = y * py_;
+    const int ix = static_cast<int>(std::floor(fx)), iy = static_cast<int>(std::floor(fy));
+    const double tx = smooth(fx - ix), ty = smooth(fy - iy);
+    const double a = lattice(ix, iy), b = lattice(ix + 1, iy);
+    const double c = lattice(ix, iy + 1), d = lattice(ix + 1, iy + 1);
+    return (a + (b - a) * tx) * (1 - ty) + (c + (d - c) * tx) * ty;
+  }
+
+ private:
+  static double smooth(double t) { return t * t * (3 - 2 * t); }
+  double lattice(int x, int y) const {
+    x = ((x % px_) + px_) % px_;
+    y = ((y % py_) + py_) % py_;
+    return values_[static_cast<std::size_t>(y * px_ + x)];
+  }
+  int px_, py_;
+  std::vector<double> values_;
+};
+
+std::vector<std::uint8_t> make_png() {
+  // Octaves: periods double, amplitudes halve; stretched along v (bark plates are long).
+  std::vector<TileNoise> octaves;
+  for (int o = 0; o < 4; ++o) octaves.emplace_back(6 << o, 4 << o, 0xBA5Cu + static_cast<std::uint64_t>(o));
+  const TileNoise fine(64, 128, 0xF1E);
+  auto fbm = [&](double x, double y) {
+    double sum = 0, amp = 0.5, norm = 0;
+    for (const auto& n : octaves) {
+      sum += amp * n.at(x, y);
+      norm += amp;
+      amp *= 0.5;
+    }
+    return sum / norm;
+  };
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(kWidth * kHeight * 3));
+  for (int y = 0; y < kHeight; ++y) {
+    for (int x = 0; x < kWidth; ++x) {
+      const double u = (x + 0.5) / kWidth, v = (y + 0.5) / kHeight;
+      const double warp = fbm(u, v);
+      // Furrows: 10 ridges around (an integer count keeps u tileable), wandering along v.
+      const double ridge = std::abs(std::sin(kPi * (10.0 * u + 1.5 * warp)));
+      const double plates = std::pow(ridge, 0.6);
+      const double value = std::clamp(0.50 + 0.32 * plates + 0.18 * fine.at(u, v) - 0.12 * (warp - 0.5), 0.0, 1.0);
+      // Slightly warm grey: it multiplies the material's brown base colour.
+      const double tint[3] = {1.0, 0.94, 0.86};
+      for (int c = 0; c < 3; ++c) {
+        rgb[static_cast<std::size_t>((y * kWidth + x) * 3 + c)] =
+            static_cast<std::uint8_t>(std::lround(255.0 * value * tint[c]));
+      }
+    }
+  }
+  std::vector<std::uint8_t> png;
+  stbi_write_png_to_func(
+      [](void* ctx, void* data, int size) {
+        auto* out = static_cast<std::vector<std::uint8_t>*>(ctx);
+        const auto* bytes = static_cast<const std::uint8_t*>(data);
+        out->insert(out->end(), bytes, bytes + size);
+      },
+      &png, kWidth, kHeight, 3, rgb.data(), kWidth * 3);
+  return png;
+}
+
+}  // namespace
+
+const std::vector<std::uint8_t>& bark_texture_png() {
+  static const std::vector<std::uint8_t> png = make_png();  // thread-safe one-time init
+  return png;
+}
+
+}  // namespace treerecon
