@@ -527,13 +527,19 @@ Mesh build_mesh(const Prepared& prep, const TubeOptions& o, const Detail& det) {
       if (j == 0 && pb.p.size() > 1) c += pf.tangent * std::min(r0, 0.5 * (pb.p[1] - pb.p[0]).norm());
       ab.p[0] = c;
       ab.r[0] = r0;
-      // A lateral shorter than the parent's surface would be hidden: stretch it from the
-      // junction centre until its tip clears the surface by its own radius.
-      const double len = (ab.p.back() - c).norm();
+      // A short lateral whose tip stays within the parent's surface would be hidden: stretch
+      // it from the junction centre until the tip's distance from the parent's axis clears the
+      // surface by the lateral's own radius. (Distance off the axis, floored at 0.3 x length so
+      // laterals nearly parallel to the parent are not stretched without bound.)
+      const Eigen::Vector3d tip = ab.p.back() - c;
+      const double len = tip.norm();
       const double need = pb.r[j] + std::max(ab.r[1], 0.1 * pb.r[j]);
-      if (len > 1e-9 && len < need) {
-        const double scale = need / len;
-        for (std::size_t k = 1; k < ab.p.size(); ++k) ab.p[k] = c + scale * (ab.p[k] - c);
+      if (len > 1e-9 && len < 3.0 * need) {
+        const double off = std::max((tip - tip.dot(pf.tangent) * pf.tangent).norm(), 0.3 * len);
+        if (off < need) {
+          const double scale = need / off;
+          for (std::size_t k = 1; k < ab.p.size(); ++k) ab.p[k] = c + scale * (ab.p[k] - c);
+        }
       }
       if (len <= 1e-9) continue;  // nothing to mesh; its own laterals are skipped with it
       const std::vector<Eigen::Vector3d> t = tangents(ab.p);
