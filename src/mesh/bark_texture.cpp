@@ -53,7 +53,7 @@ std::vector<std::uint8_t> make_png() {
   // Octaves: periods double, amplitudes halve; stretched along v (bark plates are long).
   std::vector<TileNoise> octaves;
   for (int o = 0; o < 4; ++o) octaves.emplace_back(6 << o, 4 << o, 0xBA5Cu + static_cast<std::uint64_t>(o));
-  const TileNoise fine(64, 128, 0xF1E);
+  const TileNoise fine_a(32, 64, 0xF1E), fine_b(64, 128, 0xF1F);
   auto fbm = [&](double x, double y) {
     double sum = 0, amp = 0.5, norm = 0;
     for (const auto& n : octaves) {
@@ -63,15 +63,21 @@ std::vector<std::uint8_t> make_png() {
     }
     return sum / norm;
   };
+  auto smoothstep = [](double a, double b, double x) {
+    const double t = std::clamp((x - a) / (b - a), 0.0, 1.0);
+    return t * t * (3 - 2 * t);
+  };
   std::vector<std::uint8_t> rgb(static_cast<std::size_t>(kWidth * kHeight * 3));
   for (int y = 0; y < kHeight; ++y) {
     for (int x = 0; x < kWidth; ++x) {
       const double u = (x + 0.5) / kWidth, v = (y + 0.5) / kHeight;
       const double warp = fbm(u, v);
-      // Furrows: 10 ridges around (an integer count keeps u tileable), wandering along v.
-      const double ridge = std::abs(std::sin(kPi * (10.0 * u + 1.5 * warp)));
-      const double plates = std::pow(ridge, 0.6);
-      const double value = std::clamp(0.50 + 0.32 * plates + 0.18 * fine.at(u, v) - 0.12 * (warp - 0.5), 0.0, 1.0);
+      // Furrows: 9 ridges around (an integer count keeps u tileable), wandering along v;
+      // broad dark grooves between raised plates.
+      const double ridge = std::abs(std::sin(kPi * (9.0 * u + 2.5 * (warp - 0.5))));
+      const double plates = smoothstep(0.10, 0.70, ridge);
+      const double grain = 0.6 * fine_a.at(u, v) + 0.4 * fine_b.at(u, v);
+      const double value = std::clamp(0.42 + 0.40 * plates * (0.75 + 0.5 * grain) + 0.10 * (warp - 0.5), 0.0, 1.0);
       // Slightly warm grey: it multiplies the material's brown base colour.
       const double tint[3] = {1.0, 0.94, 0.86};
       for (int c = 0; c < 3; ++c) {
