@@ -86,6 +86,8 @@ void BM_MeshSkeletonLods(benchmark::State& state) {
     benchmark::DoNotOptimize(l.meshes.data());
   }
   set_counters(state, l.meshes[0]);
+  state.counters["lod1_triangles"] = static_cast<double>(l.triangles[1]);
+  state.counters["lod2_triangles"] = static_cast<double>(l.triangles[2]);
   state.counters["lod1_ratio"] = l.ratios[1];
   state.counters["lod2_ratio"] = l.ratios[2];
 }

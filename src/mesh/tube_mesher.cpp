@@ -102,6 +102,7 @@ struct Prepared {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   std::vector<int> lateral_rank;  // per axis: rank among laterals by thickness (thinnest 0)
   int lateral_count = 0;
+  double extent = 0;  // bounding box diagonal, metres
   UpAxis up = UpAxis::Z;
 };
 
@@ -113,6 +114,7 @@ Prepared prepare(const Skeleton& skeleton, const TubeOptions& options) {
   // Float positions keep sub-millimetre precision within 1 km of the origin; farther
   // (georeferenced) skeletons are stored relative to the root.
   const Aabb3d box = skeleton.bounds();
+  prep.extent = box.diagonal().norm();
   if (box.min().cwiseAbs().maxCoeff() > 1000.0 || box.max().cwiseAbs().maxCoeff() > 1000.0) {
     prep.origin = skeleton.node(skeleton.root()).position;
   }
@@ -185,8 +187,10 @@ int dome_rings_for(double tip_radius, const TubeOptions& o, const Detail& det) {
 }
 
 // Douglas-Peucker (Douglas and Peucker 1973) on position and radius, tolerance relative to the
-// local radius; forced samples (junctions, ends) are always kept. Returns kept sample indices.
-std::vector<int> simplify(const PreparedAxis& a, const std::vector<char>& forced, double tol) {
+// local radius (thin twigs may lose more than thick limbs), capped at max_error metres so a
+// thick limb never loses a bend; forced samples (junctions, ends) are always kept. Returns
+// kept sample indices.
+std::vector<int> simplify(const PreparedAxis& a, const std::vector<char>& forced, double tol, double max_error) {
   const int n = static_cast<int>(a.p.size());
   std::vector<char> keep(static_cast<std::size_t>(n), 0);
   keep.front() = keep.back() = 1;
@@ -214,7 +218,7 @@ std::vector<int> simplify(const PreparedAxis& a, const std::vector<char>& forced
       const double r_line = a.r[static_cast<std::size_t>(lo)] +
                             s * (a.r[static_cast<std::size_t>(hi)] - a.r[static_cast<std::size_t>(lo)]);
       const double err = std::max(dist, std::abs(a.r[static_cast<std::size_t>(k)] - r_line));
-      const double ratio = err / (tol * a.r[static_cast<std::size_t>(k)] + 1e-12);
+      const double ratio = err / (std::min(tol * a.r[static_cast<std::size_t>(k)], max_error) + 1e-12);
       if (ratio > worst) {
         worst = ratio;
         at = k;
@@ -264,6 +268,8 @@ Selection select(const Prepared& prep, const TubeOptions& o, const Detail& det) 
     }
   }
   const double tol = det.full ? 0.0 : simplify_tolerance(det.d);
+  // Geometric error bound: 2 % of the tree's size at detail 0, shrinking to 0 at detail 1.
+  const double max_error = 0.02 * (1.0 - det.d) * prep.extent;
   for (std::size_t a = 0; a < n; ++a) {
     if (!sel.active[a]) continue;
     const PreparedAxis& pa = prep.axes[a];
@@ -271,7 +277,7 @@ Selection select(const Prepared& prep, const TubeOptions& o, const Detail& det) 
       sel.kept[a].resize(pa.p.size());
       std::iota(sel.kept[a].begin(), sel.kept[a].end(), 0);
     } else {
-      sel.kept[a] = simplify(pa, forced[a], tol);
+      sel.kept[a] = simplify(pa, forced[a], tol, max_error);
     }
     sel.segments[a] = segments_for(pa, o, det);
     sel.dome_rings[a] = dome_rings_for(pa.r.back(), o, det);
