@@ -217,6 +217,26 @@ TEST(TubeMesher, UvsRunAroundAndAlongContinuously) {
   EXPECT_EQ(m.positions[0], m.positions[16]);
 }
 
+TEST(TubeMesher, LateralVRunsByArcLengthFromItsJunction) {
+  TubeOptions o;
+  o.bark_texture = false;
+  o.caps = false;
+  const double lr = 0.05;
+  const Skeleton s = junction(2, lr);  // one straight lateral of length 1 from (0, 0, 1)
+  const Mesh m = mesh_skeleton(s, o);
+  const Eigen::Vector3d dir = (s.node(9 + 3).position - s.node(4).position).normalized();
+  const double r_ref = lr * 0.85;  // the lateral's thickest own node
+  int checked = 0;
+  for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+    const Eigen::Vector3d p = m.positions[i].cast<double>() - s.node(4).position;
+    if (off_axis(m.positions[i]) < 0.25) continue;  // trunk and the lateral's base
+    // Rings are perpendicular to the straight lateral: v = distance along it / (2 pi r_ref).
+    EXPECT_NEAR(m.uvs[i].y(), p.dot(dir) / (2 * kPi * r_ref), 1e-4) << i;
+    ++checked;
+  }
+  EXPECT_GE(checked, 3 * 8);  // three rings of 7 segments + seam
+}
+
 TEST(TubeMesher, RadialSegmentsAdaptToRadius) {
   TubeOptions o;  // 4..16, reference 0.1
   EXPECT_EQ(radial_segments(0.2, o), 16);
