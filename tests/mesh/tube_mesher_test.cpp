@@ -451,6 +451,38 @@ TEST(TubeMesher, DegenerateInputStaysFinite) {
   for (const auto& lm : l.meshes) expect_finite_unit_normals(lm);
 }
 
+TEST(TubeMesher, RandomMessySkeletonsNeverGiveNaN) {
+  // Hairpins, repeated points, zero and huge radii, forks at the root and on repeated nodes.
+  TubeOptions o;
+  o.bark_texture = false;
+  std::size_t total = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    Rng rng(seed);
+    Skeleton s;
+    s.add_node({0, 0, 0}, rng.uniform(0, 0.3), -1);
+    const int n = 2 + static_cast<int>(rng.below(40));
+    for (int i = 1; i < n; ++i) {
+      const int parent = static_cast<int>(rng.below(static_cast<std::uint64_t>(i)));
+      Eigen::Vector3d pos = s.node(parent).position;
+      const double kind = rng.uniform();
+      if (kind > 0.2) pos += Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()) * (kind > 0.9 ? 1e-8 : 0.3);
+      const double r = rng.uniform() < 0.2 ? 0.0 : rng.uniform(0, kind > 0.95 ? 2.0 : 0.1);
+      s.add_node(pos, r, parent);
+    }
+    const Mesh m = mesh_skeleton(s, o);
+    total += m.triangle_count();
+    m.validate("random");
+    expect_finite_unit_normals(m);
+    const LodResult l = mesh_skeleton_lods(s, o);
+    for (const auto& lm : l.meshes) {
+      lm.validate("random lod");
+      expect_finite_unit_normals(lm);
+      EXPECT_LE(lm.triangle_count(), m.triangle_count());
+    }
+  }
+  EXPECT_GT(total, 5000u);
+}
+
 TEST(TubeMesher, SingleNodeAndEmptySkeletonGiveEmptyMesh) {
   Skeleton one;
   one.add_node({1, 2, 3}, 0.5, -1);
