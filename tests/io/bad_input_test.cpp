@@ -2,7 +2,10 @@
 // specific reason, with the right exception type.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <string>
 
 #include "io/formats.h"
@@ -91,13 +94,19 @@ TEST(BadInput, UnknownExtension) {
 TEST(BadInput, FolderInsteadOfFile) { expect_error("folder.ply", "is a folder, not a file", Kind::Io); }
 TEST(BadInput, MissingFile) { expect_error("does_not_exist.ply", "no such file", Kind::Io); }
 
-// Every file in the corpus has a test above (keeps README, corpus and tests in step).
-TEST(BadInput, CorpusIsCovered) {
+// Every file in the corpus is listed, with its expected error, in the corpus README (the CLI
+// test runs every file through `treerecon info`).
+TEST(BadInput, CorpusIsListedInReadme) {
+  std::ifstream in(test::fixture("bad/README.md"));
+  const std::string readme((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   int files = 0;
   for (const auto& entry : std::filesystem::directory_iterator(test::fixture("bad"))) {
-    if (entry.path().filename() != "README.md") ++files;
+    const std::string name = entry.path().filename().string();
+    if (name == "README.md") continue;
+    ++files;
+    EXPECT_NE(readme.find("`" + name), std::string::npos) << name << " is not listed in tests/data/bad/README.md";
   }
-  EXPECT_EQ(files, 25);
+  EXPECT_GE(files, 30);
 }
 
 }  // namespace
