@@ -270,17 +270,26 @@ Selection select(const Prepared& prep, const TubeOptions& o, const Detail& det) 
   const double tol = det.full ? 0.0 : simplify_tolerance(det.d);
   // Geometric error bound: 2 % of the tree's size at detail 0, shrinking to 0 at detail 1.
   const double max_error = 0.02 * (1.0 - det.d) * prep.extent;
-  for (std::size_t a = 0; a < n; ++a) {
-    if (!sel.active[a]) continue;
-    const PreparedAxis& pa = prep.axes[a];
-    if (det.full) {
-      sel.kept[a].resize(pa.p.size());
-      std::iota(sel.kept[a].begin(), sel.kept[a].end(), 0);
-    } else {
-      sel.kept[a] = simplify(pa, forced[a], tol, max_error);
+  auto run = [&](std::size_t lo, std::size_t hi) {
+    for (std::size_t a = lo; a < hi; ++a) {
+      if (!sel.active[a]) continue;
+      const PreparedAxis& pa = prep.axes[a];
+      if (det.full) {
+        sel.kept[a].resize(pa.p.size());
+        std::iota(sel.kept[a].begin(), sel.kept[a].end(), 0);
+      } else {
+        sel.kept[a] = simplify(pa, forced[a], tol, max_error);
+      }
+      sel.segments[a] = segments_for(pa, o, det);
+      sel.dome_rings[a] = dome_rings_for(pa.r.back(), o, det);
     }
-    sel.segments[a] = segments_for(pa, o, det);
-    sel.dome_rings[a] = dome_rings_for(pa.r.back(), o, det);
+  };
+  // Per-axis results only: the same whatever the scheduling.
+  if (o.parallel && n > 64) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64),
+                      [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
+  } else {
+    run(0, n);
   }
   return sel;
 }
@@ -642,8 +651,9 @@ LodResult mesh_skeleton_lods(const Skeleton& skeleton, const TubeOptions& option
     Detail det;
     if (level > 0 && t0 > 0) {
       // Bisection on the detail scalar (triangles grow with it); keep the closest evaluation.
+      // 16 steps resolve d to 2e-5, finer than any change in the (integer) counts.
       double lo = 0.0, hi = 1.0, best_d = 0.0, best_err = 1e300;
-      for (int it = 0; it < 24; ++it) {
+      for (int it = 0; it < 16; ++it) {
         const double mid = 0.5 * (lo + hi);
         const double ratio = static_cast<double>(count_triangles(prep, options, Detail{false, mid})) / t0;
         const double err = std::abs(ratio - targets[level]);
