@@ -341,6 +341,7 @@ struct AxisBuild {
   int segments = 0;
   int dome_rings = 0;
   bool root_cap = false;
+  bool lateral = false;  // ring 0 is the hidden base inside the parent
   double r_ref = 0;
   std::size_t v0 = 0, i0 = 0;
   bool active = false;
@@ -373,8 +374,12 @@ void emit_axis(const AxisBuild& ab, const TubeOptions& o, Mesh& m) {
   // Arc length and radius slope (n ~ radial - dr/ds t keeps normals right on tapering tubes).
   std::vector<double> s(R, 0.0);
   for (std::size_t i = 1; i < R; ++i) s[i] = s[i - 1] + (ab.p[i] - ab.p[i - 1]).norm();
+  // A lateral's base radius is not part of its taper: slopes there come from its own rings,
+  // so the shading where it leaves the parent is not bent by the hidden base.
+  const std::size_t first_own = ab.lateral && R > 2 ? 1 : 0;
   auto slope = [&](std::size_t i) {
-    const std::size_t lo = i > 0 ? i - 1 : 0, hi = i + 1 < R ? i + 1 : R - 1;
+    i = std::max(i, first_own);
+    const std::size_t lo = i > first_own ? i - 1 : first_own, hi = i + 1 < R ? i + 1 : R - 1;
     const double ds = s[hi] - s[lo];
     return ds > 1e-12 ? (ab.r[hi] - ab.r[lo]) / ds : 0.0;
   };
@@ -542,6 +547,7 @@ Mesh build_mesh(const Prepared& prep, const TubeOptions& o, const Detail& det) {
       if (j == 0 && pb.p.size() > 1) c += pf.tangent * std::min(r0, 0.5 * (pb.p[1] - pb.p[0]).norm());
       ab.p[0] = c;
       ab.r[0] = r0;
+      ab.lateral = true;
       // A short lateral whose tip stays within the parent's surface would be hidden: stretch
       // it from the junction centre until the tip's distance from the parent's axis clears the
       // surface by the lateral's own radius. (Distance off the axis, floored at 0.3 x length so

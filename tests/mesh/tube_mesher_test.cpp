@@ -235,6 +235,16 @@ TEST(TubeMesher, LateralVRunsByArcLengthFromItsJunction) {
     ++checked;
   }
   EXPECT_GE(checked, 3 * 8);  // three rings of 7 segments + seam
+  // Normals follow the lateral's own taper (dr/ds = -0.03) on every ring, the hidden base ring
+  // included: n . dir = 0.03 / sqrt(1 + 0.03^2).
+  int base = 0;
+  for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+    const bool is_base = m.uvs[i].y() == 0.0f && m.positions[i].z() > 0.5f;
+    if (!is_base && off_axis(m.positions[i]) < 0.25) continue;
+    base += is_base ? 1 : 0;
+    EXPECT_NEAR(m.normals[i].cast<double>().dot(dir), 0.03 / std::sqrt(1 + 0.0009), 1e-5) << i;
+  }
+  EXPECT_EQ(base, 8);
 }
 
 TEST(TubeMesher, RadialSegmentsAdaptToRadius) {
