@@ -2,6 +2,8 @@
 // primaries, 1,950 secondaries), built in code so the benchmark needs no data files.
 #include <benchmark/benchmark.h>
 
+#include <sys/resource.h>
+
 #include <cmath>
 
 #include "treerecon/core/random.h"
@@ -53,6 +55,14 @@ const Skeleton& grown_tree() {
   return tree;
 }
 
+// CPU time of the whole process (all threads), milliseconds: on a shared machine this is a
+// steadier measure of the work than wall time.
+double process_cpu_ms() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-3;
+}
+
 void set_counters(benchmark::State& state, const treerecon::Mesh& m) {
   const Skeleton& s = grown_tree();
   state.counters["nodes"] = static_cast<double>(s.size());
@@ -68,10 +78,12 @@ void BM_MeshSkeleton(benchmark::State& state) {
   o.parallel = state.range(0) != 0;
   treerecon::bark_texture_png();  // one-time texture build is not part of meshing
   treerecon::Mesh m;
+  const double cpu0 = process_cpu_ms();
   for (auto _ : state) {
     m = treerecon::mesh_skeleton(s, o);
     benchmark::DoNotOptimize(m.positions.data());
   }
+  state.counters["cpu_ms_all_threads"] = (process_cpu_ms() - cpu0) / static_cast<double>(state.iterations());
   set_counters(state, m);
 }
 BENCHMARK(BM_MeshSkeleton)->Arg(1)->Arg(0)->ArgName("parallel")->UseRealTime()->Unit(benchmark::kMillisecond);
@@ -81,10 +93,12 @@ void BM_MeshSkeletonLods(benchmark::State& state) {
   treerecon::TubeOptions o;
   treerecon::bark_texture_png();
   treerecon::LodResult l;
+  const double cpu0 = process_cpu_ms();
   for (auto _ : state) {
     l = treerecon::mesh_skeleton_lods(s, o);
     benchmark::DoNotOptimize(l.meshes.data());
   }
+  state.counters["cpu_ms_all_threads"] = (process_cpu_ms() - cpu0) / static_cast<double>(state.iterations());
   set_counters(state, l.meshes[0]);
   state.counters["lod1_triangles"] = static_cast<double>(l.triangles[1]);
   state.counters["lod2_triangles"] = static_cast<double>(l.triangles[2]);
