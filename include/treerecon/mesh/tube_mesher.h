@@ -46,7 +46,8 @@ struct TubeOptions {
 // non-positive or non-finite scales).
 void validate_tube_options(const TubeOptions& options);
 
-// One mesh, material "bark", smooth normals, UVs (u around, v by arc length along each axis).
+// One mesh named "tree", material "bark", smooth normals, UVs (u around, v by arc length
+// along each axis).
 // Lateral axes start inside the parent's surface, so junctions show no gap.
 // An empty skeleton, a single node, or nodes that all coincide give an empty mesh (no branch
 // to mesh). Throws InputError if the skeleton is invalid (non-finite, negative radius, cycle).
