@@ -366,6 +366,35 @@ TEST_P(JunctionTest, LateralBasesLieInsideTheParentSurface) {
 
 INSTANTIATE_TEST_SUITE_P(Children, JunctionTest, ::testing::Values(2, 3, 4, 6));
 
+TEST(TubeMesher, LateralSeamFollowsTheParentFrame) {
+  // The lateral's u = 0 direction is the trunk's carried over by the minimal rotation, so it
+  // turns from the trunk's by no more than the branching angle, whatever the azimuth.
+  TubeOptions o;
+  o.bark_texture = false;
+  for (double tilt_deg : {20.0, 60.0, 85.0}) {
+    for (double az : {0.0, 1.0, 2.5, 4.0}) {
+      const double tilt = tilt_deg * kPi / 180;
+      Skeleton s;
+      int p = -1;
+      for (int i = 0; i <= 4; ++i) p = s.add_node({0, 0, 0.5 * i}, 0.2, p);
+      const Eigen::Vector3d dir(std::sin(tilt) * std::cos(az), std::sin(tilt) * std::sin(az), std::cos(tilt));
+      int q = 2;  // junction at z = 1
+      for (int k = 1; k <= 3; ++k) q = s.add_node(Eigen::Vector3d(0, 0, 1) + dir * 0.2 * k, 0.05, q);
+      const Mesh m = mesh_skeleton(s, o);
+      const Eigen::Vector3d trunk_seam = m.positions[0].cast<double>().normalized();  // ring 0, u = 0
+      int found = 0;
+      for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+        if (m.uvs[i] != Eigen::Vector2f(0, 0) || m.positions[i].z() < 0.5f) continue;
+        const Eigen::Vector3d seam = (m.positions[i].cast<double>() - Eigen::Vector3d(0, 0, 1)).normalized();
+        EXPECT_LE(angle(seam, trunk_seam), tilt + 1e-5) << tilt_deg << " " << az;
+        EXPECT_NEAR(seam.dot(dir), 0.0, 1e-5);  // in the lateral's ring plane
+        ++found;
+      }
+      EXPECT_EQ(found, 1);
+    }
+  }
+}
+
 TEST(TubeMesher, ShortLateralStillShows) {
   TubeOptions o;
   o.bark_texture = false;
