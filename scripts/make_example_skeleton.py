@@ -5,7 +5,7 @@ Standard library only and deterministic (random.Random with a fixed seed; only r
 used, whose sequence Python guarantees across versions), so re-running gives the same bytes.
 
 The oak: a ~6 m trunk, Z up, with three orders of laterals (phyllotactic azimuths, branching
-angles that open with order, gravitropic bending up), nodes every 0.2-0.3 m. Radii follow the
+angles that narrow with order, gravitropic bending up), nodes every 0.15-0.3 m. Radii follow the
 pipe model (Shinozaki et al. 1964): at a junction r^2 = sum of the children's r_i^2, with a slow
 taper along each chain (secondary growth), scaled so the trunk base is 0.22 m.
 
