@@ -270,17 +270,26 @@ Selection select(const Prepared& prep, const TubeOptions& o, const Detail& det) 
   const double tol = det.full ? 0.0 : simplify_tolerance(det.d);
   // Geometric error bound: 2 % of the tree's size at detail 0, shrinking to 0 at detail 1.
   const double max_error = 0.02 * (1.0 - det.d) * prep.extent;
-  for (std::size_t a = 0; a < n; ++a) {
-    if (!sel.active[a]) continue;
-    const PreparedAxis& pa = prep.axes[a];
-    if (det.full) {
-      sel.kept[a].resize(pa.p.size());
-      std::iota(sel.kept[a].begin(), sel.kept[a].end(), 0);
-    } else {
-      sel.kept[a] = simplify(pa, forced[a], tol, max_error);
+  auto run = [&](std::size_t lo, std::size_t hi) {
+    for (std::size_t a = lo; a < hi; ++a) {
+      if (!sel.active[a]) continue;
+      const PreparedAxis& pa = prep.axes[a];
+      if (det.full) {
+        sel.kept[a].resize(pa.p.size());
+        std::iota(sel.kept[a].begin(), sel.kept[a].end(), 0);
+      } else {
+        sel.kept[a] = simplify(pa, forced[a], tol, max_error);
+      }
+      sel.segments[a] = segments_for(pa, o, det);
+      sel.dome_rings[a] = dome_rings_for(pa.r.back(), o, det);
     }
-    sel.segments[a] = segments_for(pa, o, det);
-    sel.dome_rings[a] = dome_rings_for(pa.r.back(), o, det);
+  };
+  // Per-axis results only: the same whatever the scheduling.
+  if (o.parallel && n > 64) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64),
+                      [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
+  } else {
+    run(0, n);
   }
   return sel;
 }
@@ -332,6 +341,7 @@ struct AxisBuild {
   int segments = 0;
   int dome_rings = 0;
   bool root_cap = false;
+  bool lateral = false;  // ring 0 is the hidden base inside the parent
   double r_ref = 0;
   std::size_t v0 = 0, i0 = 0;
   bool active = false;
@@ -364,8 +374,12 @@ void emit_axis(const AxisBuild& ab, const TubeOptions& o, Mesh& m) {
   // Arc length and radius slope (n ~ radial - dr/ds t keeps normals right on tapering tubes).
   std::vector<double> s(R, 0.0);
   for (std::size_t i = 1; i < R; ++i) s[i] = s[i - 1] + (ab.p[i] - ab.p[i - 1]).norm();
+  // A lateral's base radius is not part of its taper: slopes there come from its own rings,
+  // so the shading where it leaves the parent is not bent by the hidden base.
+  const std::size_t first_own = ab.lateral && R > 2 ? 1 : 0;
   auto slope = [&](std::size_t i) {
-    const std::size_t lo = i > 0 ? i - 1 : 0, hi = i + 1 < R ? i + 1 : R - 1;
+    i = std::max(i, first_own);
+    const std::size_t lo = i > first_own ? i - 1 : first_own, hi = i + 1 < R ? i + 1 : R - 1;
     const double ds = s[hi] - s[lo];
     return ds > 1e-12 ? (ab.r[hi] - ab.r[lo]) / ds : 0.0;
   };
@@ -533,6 +547,7 @@ Mesh build_mesh(const Prepared& prep, const TubeOptions& o, const Detail& det) {
       if (j == 0 && pb.p.size() > 1) c += pf.tangent * std::min(r0, 0.5 * (pb.p[1] - pb.p[0]).norm());
       ab.p[0] = c;
       ab.r[0] = r0;
+      ab.lateral = true;
       // A short lateral whose tip stays within the parent's surface would be hidden: stretch
       // it from the junction centre until the tip's distance from the parent's axis clears the
       // surface by the lateral's own radius. (Distance off the axis, floored at 0.3 x length so
@@ -642,8 +657,9 @@ LodResult mesh_skeleton_lods(const Skeleton& skeleton, const TubeOptions& option
     Detail det;
     if (level > 0 && t0 > 0) {
       // Bisection on the detail scalar (triangles grow with it); keep the closest evaluation.
+      // 16 steps resolve d to 2e-5, finer than any change in the (integer) counts.
       double lo = 0.0, hi = 1.0, best_d = 0.0, best_err = 1e300;
-      for (int it = 0; it < 24; ++it) {
+      for (int it = 0; it < 16; ++it) {
         const double mid = 0.5 * (lo + hi);
         const double ratio = static_cast<double>(count_triangles(prep, options, Detail{false, mid})) / t0;
         const double err = std::abs(ratio - targets[level]);
