@@ -10,7 +10,8 @@ target_include_directories(treerecon_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} $
 target_compile_definitions(treerecon_tests PRIVATE
   TREERECON_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   TREERECON_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
-  TREERECON_CLI="$<TARGET_FILE:treerecon>")
+  TREERECON_CLI="$<TARGET_FILE:treerecon>"
+  TREERECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(treerecon_tests treerecon)
 treerecon_warnings(treerecon_tests)
 treerecon_sanitize(treerecon_tests)
