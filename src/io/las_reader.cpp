@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -107,11 +108,17 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
   const auto n = static_cast<std::size_t>(count);
   PointCloud cloud;
   auto& pos = cloud.positions();
-  pos.resize(n);
   auto& inten = cloud.intensity();
-  inten.resize(n);
   const int rgb_at = kRgbOffset[format];
   std::vector<std::uint16_t> rgb16;
+  pos.reserve(n);
+  inten.reserve(n);
+  if (rgb_at >= 0) rgb16.reserve(3 * n);
+  advise_huge_pages(pos);
+  advise_huge_pages(inten);
+  advise_huge_pages(rgb16);
+  pos.resize(n);
+  inten.resize(n);
   if (rgb_at >= 0) rgb16.resize(3 * n);
   const std::uint8_t* rec = data + point_offset;
   auto world = [&](const std::uint8_t* r) {
@@ -139,6 +146,8 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
     // The spec stores 16-bit colour; many writers put 8-bit values in it. Scale only if needed.
     const int shift = max_rgb > 255 ? 8 : 0;
     auto& col = cloud.colors();
+    col.reserve(n);
+    advise_huge_pages(col);
     col.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
       for (int k = 0; k < 3; ++k) col[i][static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(rgb16[3 * i + static_cast<std::size_t>(k)] >> shift);
@@ -151,7 +160,7 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
 }  // namespace io
 
 PointCloud read_las_point_cloud(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return io::parse_las_point_cloud(bytes.data(), bytes.size(), path);
 }
 

@@ -41,6 +41,8 @@ bool is_integer(Type t) noexcept { return t != Type::Float32 && t != Type::Float
 
 namespace {
 
+constexpr std::size_t kTypeSize[8] = {1, 1, 2, 2, 4, 4, 4, 8};
+
 bool iequals(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;
   for (std::size_t i = 0; i < a.size(); ++i) {
@@ -91,7 +93,7 @@ std::string quote(std::string_view s) {
 }
 
 template <class T>
-T load_raw(const std::uint8_t* p, bool swap) {
+[[gnu::always_inline]] inline T load_raw(const std::uint8_t* p, bool swap) {
   if constexpr (sizeof(T) == 1) {
     T v;
     std::memcpy(&v, p, 1);
@@ -110,7 +112,7 @@ T load_raw(const std::uint8_t* p, bool swap) {
   }
 }
 
-double load(const std::uint8_t* p, Type t, bool swap) {
+[[gnu::always_inline]] inline double load(const std::uint8_t* p, Type t, bool swap) {
   switch (t) {
     case Type::Int8: return load_raw<std::int8_t>(p, swap);
     case Type::UInt8: return load_raw<std::uint8_t>(p, swap);
@@ -241,6 +243,7 @@ Header parse_header(const std::uint8_t* data, std::size_t size, const std::strin
 Reader::Reader(const std::uint8_t* data, std::size_t size, std::string source)
     : header_(parse_header(data, size, source)), source_(std::move(source)), data_(data), size_(size) {
   pos_ = header_.data_offset;
+  for (const auto& e : header_.elements) fixed_size_.push_back(header_.encoding == Encoding::Ascii ? 0 : e.fixed_record_size());
   std::size_t newlines = 0;
   for (std::size_t i = 0; i < pos_; ++i) newlines += data_[i] == '\n';
   line_ = newlines + 1;
@@ -335,7 +338,7 @@ bool Reader::next_record() {
 void Reader::decode_binary_record() {
   const Element& e = header_.elements[static_cast<std::size_t>(element_)];
   const bool swap = header_.encoding == Encoding::BinaryBigEndian;
-  const std::size_t rec = e.fixed_record_size();
+  const std::size_t rec = fixed_size_[static_cast<std::size_t>(element_)];
   if (rec > 0) {
     // Fixed-size records: one bounds check for the whole element.
     if (!checked_fixed_) {
@@ -343,10 +346,20 @@ void Reader::decode_binary_record() {
       checked_fixed_ = true;
     }
     const std::uint8_t* p = data_ + pos_;
-    for (std::size_t i = 0; i < e.properties.size(); ++i) {
-      const Type t = e.properties[i].type;
-      scalars_[i] = load(p, t, swap);
-      p += type_size(t);
+    const std::size_t np = e.properties.size();
+    double* out = scalars_.data();
+    if (swap) {
+      for (std::size_t i = 0; i < np; ++i) {
+        const Type t = e.properties[i].type;
+        out[i] = load(p, t, true);
+        p += kTypeSize[static_cast<int>(t)];
+      }
+    } else {
+      for (std::size_t i = 0; i < np; ++i) {
+        const Type t = e.properties[i].type;
+        out[i] = load(p, t, false);
+        p += kTypeSize[static_cast<int>(t)];
+      }
     }
     pos_ += rec;
     return;

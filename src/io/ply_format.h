@@ -101,6 +101,7 @@ class Reader {
   int element_ = -1;          // current element index
   std::uint64_t record_ = 0;  // records decoded in the current element
   bool checked_fixed_ = false;
+  std::vector<std::size_t> fixed_size_;  // per element: binary record size without lists, else 0
   std::vector<double> scalars_;
   std::vector<std::vector<double>> lists_;
 };

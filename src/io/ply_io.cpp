@@ -8,6 +8,7 @@
 
 #include "io/formats.h"
 #include "io/ply_format.h"
+#include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -114,6 +115,10 @@ PointCloud parse_ply_point_cloud(const std::uint8_t* data, std::size_t size, con
   if (has_normals) nor.reserve(reserve);
   if (has_colors) col.reserve(reserve);
   if (ii >= 0) inten.reserve(reserve);
+  advise_huge_pages(pos);
+  advise_huge_pages(nor);
+  advise_huge_pages(col);
+  advise_huge_pages(inten);
   std::size_t dropped = 0;
   bool have_origin = false;
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
@@ -323,7 +328,7 @@ std::vector<Mesh> parse_ply_meshes(const std::uint8_t* data, std::size_t size, c
 }
 
 std::vector<Mesh> read_ply_meshes(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return parse_ply_meshes(bytes.data(), bytes.size(), path);
 }
 
@@ -507,7 +512,7 @@ Skeleton parse_ply_skeleton(const std::uint8_t* data, std::size_t size, const st
 }
 
 Skeleton read_ply_skeleton(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return parse_ply_skeleton(bytes.data(), bytes.size(), path);
 }
 
@@ -549,7 +554,7 @@ void write_ply_skeleton(const std::string& path, const Skeleton& skeleton) {
 }  // namespace io
 
 PointCloud read_ply_point_cloud(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return io::parse_ply_point_cloud(bytes.data(), bytes.size(), path);
 }
 

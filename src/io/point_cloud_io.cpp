@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "io/formats.h"
+#include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -39,7 +40,7 @@ CloudFormat format_for_reading(const std::string& path) {
 
 PointCloud read_point_cloud(const std::string& path, const ReadOptions& options, ReadStats* stats) {
   const CloudFormat format = format_for_reading(path);
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   switch (format) {
     case CloudFormat::Ply: return io::parse_ply_point_cloud(bytes.data(), bytes.size(), path, options, stats);
     case CloudFormat::Xyz: return io::parse_xyz_point_cloud(bytes.data(), bytes.size(), path, options, stats);

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <optional>
 
+#include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -207,6 +208,10 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
   if (has_normals) cloud.normals().reserve(guess);
   if (has_colors) cloud.colors().reserve(guess);
   if (has_intensity) cloud.intensity().reserve(guess);
+  advise_huge_pages(pos);
+  advise_huge_pages(cloud.normals());
+  advise_huge_pages(cloud.colors());
+  advise_huge_pages(cloud.intensity());
   bool have_origin = false;
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   std::size_t dropped = 0;
@@ -303,7 +308,7 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
 }  // namespace io
 
 PointCloud read_xyz_point_cloud(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return io::parse_xyz_point_cloud(bytes.data(), bytes.size(), path);
 }
 
