@@ -6,6 +6,7 @@
 // columns it names (x y z, nx ny nz, r g b / red green blue, intensity; case-insensitive) are
 // used. Without a header: columns 1-3 are x y z; when the first data line has exactly 6
 // columns and columns 4-6 are integers in 0..255 they are r g b. Extra columns are ignored.
+// A first line holding a single integer (a point count, as in Leica .pts) is skipped.
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -155,6 +156,13 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
     if (std::memchr(l.begin, ';', static_cast<std::size_t>(l.end - l.begin))) return ';';
     return ' ';
   };
+  // A lone integer on the first line is a point count (Leica .pts style): skip it.
+  if (const auto first = tokens(line, ' '); first.size() == 1) {
+    double v;
+    if (parse_number(first[0], v) && v >= 0 && v == std::floor(v)) {
+      if (!next_line(line)) throw InputError(source, "no points (the file holds only a point count line)");
+    }
+  }
   Columns cols;
   bool header = line.end - line.begin >= 2 && line.begin[0] == '/' && line.begin[1] == '/';
   if (!header) {
