@@ -2,7 +2,7 @@
 //
 // Layout: one point per line, numbers separated by spaces/tabs, commas or semicolons (chosen
 // from the first data line). Blank lines and lines starting with '#' are skipped. The first
-// non-blank line is a header when it starts with "//" or holds a token that is not a number;
+// non-blank line is a header when it starts with "//" or its first token is not a number;
 // columns it names (x y z, nx ny nz, r g b / red green blue, intensity; case-insensitive) are
 // used. Without a header: columns 1-3 are x y z; when the first data line has exactly 6
 // columns and columns 4-6 are integers in 0..255 they are r g b. Extra columns are ignored.
@@ -166,14 +166,11 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
   Columns cols;
   bool header = line.end - line.begin >= 2 && line.begin[0] == '/' && line.begin[1] == '/';
   if (!header) {
-    for (auto t : tokens(line, pick_sep(line))) {
-      double v;
-      if (!parse_number(t, v)) {
-        // "nan"/"inf" parse as numbers, so a header must hold a real word.
-        header = true;
-        break;
-      }
-    }
+    // Data lines start with a number (x); a header starts with a name. Later text columns
+    // (labels) do not make a header.
+    const auto first = tokens(line, pick_sep(line));
+    double v;
+    header = !first.empty() && !parse_number(first[0], v);
   }
   if (header) {
     // The header may use a different separator than the data; split it at any of them.

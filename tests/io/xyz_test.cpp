@@ -88,6 +88,12 @@ TEST(Xyz, ErrorsNameTheLine) {
   EXPECT_EQ(error_of("x y z\n"), "t.xyz: no points (the file holds only a header line)");
 }
 
+TEST(Xyz, TextColumnOnFirstLineIsNotAHeader) {
+  const PointCloud c = parse("1 2 3 trunk\n4 5 6 leaf\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.positions()[0], Eigen::Vector3f(1, 2, 3));
+}
+
 TEST(Xyz, PointCountLineIsSkipped) {
   const PointCloud c = parse("2\n1 2 3 -10 255 255 255\n4 5 6 -12 0 0 0\n");
   ASSERT_EQ(c.size(), 2u);
