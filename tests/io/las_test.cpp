@@ -138,3 +138,27 @@ TEST(Las, SharedRealClouds) {
 
 }  // namespace
 }  // namespace treerecon
+
+namespace treerecon {
+namespace {
+
+// A real scan converted to PLY and XYZ and read back: same points, same world coordinates.
+TEST(Las, SharedCloudConvertsToPlyAndXyz) {
+  const std::string path = test::shared_data("clouds/pytlidar_tree2.las");
+  TREERECON_REQUIRE_SHARED(path);
+  const PointCloud c = read_point_cloud(path);
+  const auto dir = test::temp_dir();
+  for (const char* name : {"tree.ply", "tree.xyz"}) {
+    SCOPED_TRACE(name);
+    const std::string out = (dir / name).string();
+    write_point_cloud(out, c);
+    const PointCloud back = read_point_cloud(out);
+    ASSERT_EQ(back.size(), c.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) worst = std::max(worst, (back.world(i) - c.world(i)).norm());
+    EXPECT_LT(worst, 1e-5);  // well under a millimetre
+  }
+}
+
+}  // namespace
+}  // namespace treerecon
