@@ -2,16 +2,18 @@
 //
 // Layout: one point per line, numbers separated by spaces/tabs, commas or semicolons (chosen
 // from the first data line). Blank lines and lines starting with '#' are skipped. The first
-// non-blank line is a header when it starts with "//" or holds a token that is not a number;
+// non-blank line is a header when it starts with "//" or its first token is not a number;
 // columns it names (x y z, nx ny nz, r g b / red green blue, intensity; case-insensitive) are
 // used. Without a header: columns 1-3 are x y z; when the first data line has exactly 6
 // columns and columns 4-6 are integers in 0..255 they are r g b. Extra columns are ignored.
+// A first line holding a single integer (a point count, as in Leica .pts) is skipped.
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
 #include <optional>
 
+#include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -154,17 +156,21 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
     if (std::memchr(l.begin, ';', static_cast<std::size_t>(l.end - l.begin))) return ';';
     return ' ';
   };
+  // A lone integer on the first line is a point count (Leica .pts style): skip it.
+  if (const auto first = tokens(line, ' '); first.size() == 1) {
+    double v;
+    if (parse_number(first[0], v) && v >= 0 && v == std::floor(v)) {
+      if (!next_line(line)) throw InputError(source, "no points (the file holds only a point count line)");
+    }
+  }
   Columns cols;
   bool header = line.end - line.begin >= 2 && line.begin[0] == '/' && line.begin[1] == '/';
   if (!header) {
-    for (auto t : tokens(line, pick_sep(line))) {
-      double v;
-      if (!parse_number(t, v)) {
-        // "nan"/"inf" parse as numbers, so a header must hold a real word.
-        header = true;
-        break;
-      }
-    }
+    // Data lines start with a number (x); a header starts with a name. Later text columns
+    // (labels) do not make a header.
+    const auto first = tokens(line, pick_sep(line));
+    double v;
+    header = !first.empty() && !parse_number(first[0], v);
   }
   if (header) {
     // The header may use a different separator than the data; split it at any of them.
@@ -207,6 +213,10 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
   if (has_normals) cloud.normals().reserve(guess);
   if (has_colors) cloud.colors().reserve(guess);
   if (has_intensity) cloud.intensity().reserve(guess);
+  advise_huge_pages(pos);
+  advise_huge_pages(cloud.normals());
+  advise_huge_pages(cloud.colors());
+  advise_huge_pages(cloud.intensity());
   bool have_origin = false;
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   std::size_t dropped = 0;
@@ -303,7 +313,7 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
 }  // namespace io
 
 PointCloud read_xyz_point_cloud(const std::string& path) {
-  const auto bytes = read_file_bytes(path);
+  const io::MappedFile bytes(path);
   return io::parse_xyz_point_cloud(bytes.data(), bytes.size(), path);
 }
 
