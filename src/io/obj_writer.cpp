@@ -1,6 +1,7 @@
 // Wavefront OBJ + MTL writer. One `o` per Mesh, `usemtl` per material range, faces v/vt/vn
 // with 1-based indices running on across objects. Coordinates are world coordinates in the
 // input frame (origin + position, summed in double); numbers are shortest round-trip text.
+// Vertex colours, when present, follow the position (`v x y z r g b`, MeshLab's extension).
 // UVs: Mesh follows glTF (v = 0 at the top of the image), OBJ the opposite, so vt = (u, 1 - v).
 #include <filesystem>
 
@@ -83,7 +84,9 @@ void write_obj(std::ostream& out, const std::string& mtl_name, const std::vector
   for (std::size_t mi = 0; mi < meshes.size(); ++mi) {
     const Mesh& mesh = meshes[mi];
     t += "o " + token(mesh.name, "mesh" + std::to_string(mi)) + "\n";
-    for (const auto& p : mesh.positions) {
+    const bool has_color = !mesh.colors.empty();
+    for (std::size_t vi = 0; vi < mesh.positions.size(); ++vi) {
+      const auto& p = mesh.positions[vi];
       t += 'v';
       for (int c = 0; c < 3; ++c) {
         t += ' ';
@@ -92,6 +95,13 @@ void write_obj(std::ostream& out, const std::string& mtl_name, const std::vector
           append_number(t, p[c]);
         } else {
           append_number(t, mesh.origin[c] + static_cast<double>(p[c]));
+        }
+      }
+      if (has_color) {
+        // Vertex colours as the common "v x y z r g b" extension (0..1; alpha is not kept).
+        for (int c = 0; c < 3; ++c) {
+          t += ' ';
+          append_number(t, static_cast<float>(mesh.colors[vi][static_cast<std::size_t>(c)]) / 255.0f);
         }
       }
       t += '\n';

@@ -52,6 +52,8 @@ TEST(Obj, RoundTripKeepsCountsPositionsAndMaterials) {
     for (std::size_t k = 0; k < a.indices.size(); ++k) {
       ASSERT_LT((a.uvs[a.indices[k]] - b.uvs[b.indices[k]]).norm(), 1e-6f);
       ASSERT_LT((a.normals[a.indices[k]] - b.normals[b.indices[k]]).norm(), 1e-6f);
+      const Rgba8 ca8 = a.colors[a.indices[k]], cb8 = b.colors[b.indices[k]];
+      ASSERT_EQ((Rgb8{ca8[0], ca8[1], ca8[2]}), (Rgb8{cb8[0], cb8[1], cb8[2]}));  // alpha is not kept
     }
     ASSERT_EQ(b.submeshes.size(), 2u);
     EXPECT_EQ(b.submeshes[0].index_count, a.submeshes[0].index_count);
@@ -78,7 +80,7 @@ TEST(Obj, GeoreferencedOriginIsWrittenInDouble) {
   write_mesh(path, lods[2]);
   const std::string text = slurp(path);
   // First vertex: (0.2, 0, 0) relative, summed in double.
-  EXPECT_NE(text.find("\nv 512345.450000003 5234567.5 312.125\n"), std::string::npos) << text.substr(0, 200);
+  EXPECT_NE(text.find("\nv 512345.450000003 5234567.5 312.125 0.3529412 0.23529412 0.11764706\n"), std::string::npos) << text.substr(0, 200);
   const auto back = read_meshes(path);
   ASSERT_EQ(back.size(), 1u);
   EXPECT_EQ(back[0].origin, Eigen::Vector3d(512345, 5234567, 312));
@@ -93,7 +95,7 @@ TEST(Obj, FileAndMtlContents) {
   const auto dir = temp_dir();
   write_mesh((dir / "t.obj").string(), m);
   const std::string obj = slurp(dir / "t.obj");
-  EXPECT_EQ(obj.rfind("# treerecon " TREERECON_VERSION "\nmtllib t.mtl\no my_trunk\nv 0.2 0 0\n", 0), 0u) << obj;
+  EXPECT_EQ(obj.rfind("# treerecon " TREERECON_VERSION "\nmtllib t.mtl\no my_trunk\nv 0.2 0 0 0.3529412 0.23529412 0.11764706\n", 0), 0u) << obj;
   EXPECT_NE(obj.find("\nvt 0 1\n"), std::string::npos);  // u 0, v 0 in glTF's convention
   EXPECT_NE(obj.find("\nvn 1 0 0\n"), std::string::npos);
   EXPECT_NE(obj.find("\nusemtl bark\nf 1/1/1 2/2/2 5/5/5\n"), std::string::npos) << obj;
