@@ -164,6 +164,8 @@ TEST(Glb, PassesTheKhronosValidator) {
   plain.uvs.clear();
   plain.colors.clear();
   plain.materials.resize(1);
+  plain.up = UpAxis::Y;  // no rotation, translation only
+  plain.origin = {10.5, -2.25, 3.0};
   const std::string single = (dir / "plain.glb").string();
   write_mesh(single, plain);
   const std::string out = (dir / "validator.txt").string();
