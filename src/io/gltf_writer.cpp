@@ -184,7 +184,9 @@ int add_mesh(GlbBuilder& b, tinygltf::Model& model, const Mesh& mesh, const std:
 
 }  // namespace
 
-void write_glb_meshes(const std::string& path, const std::vector<Mesh>& meshes) {
+void write_glb_meshes(const std::string& path, const std::vector<Mesh>& meshes) { write_glb_span(path, meshes); }
+
+void write_glb_span(const std::string& path, std::span<const Mesh> meshes) {
   check_meshes_for_writing(path, meshes);
   for (std::size_t i = 1; i < meshes.size(); ++i) {
     if (meshes[i].up != meshes[0].up) {

@@ -14,7 +14,7 @@ bool is_png(const std::vector<std::uint8_t>& bytes) {
   return bytes.size() >= kSignature.size() && std::equal(kSignature.begin(), kSignature.end(), bytes.begin());
 }
 
-std::string mesh_label(const std::vector<Mesh>& meshes, std::size_t i) {
+std::string mesh_label(std::span<const Mesh> meshes, std::size_t i) {
   if (!meshes[i].name.empty()) return "mesh '" + meshes[i].name + "': ";
   if (meshes.size() > 1) return "mesh " + std::to_string(i) + ": ";
   return "";
@@ -31,7 +31,7 @@ void check_unit(const std::string& path, const std::string& who, const Material&
 
 }  // namespace
 
-void check_meshes_for_writing(const std::string& path, const std::vector<Mesh>& meshes) {
+void check_meshes_for_writing(const std::string& path, std::span<const Mesh> meshes) {
   if (meshes.empty()) throw InputError(path, "no mesh to write");
   for (std::size_t i = 0; i < meshes.size(); ++i) {
     const Mesh& mesh = meshes[i];

@@ -1,5 +1,6 @@
 #pragma once
 // Checks shared by the mesh writers (internal to the io module).
+#include <span>
 #include <string>
 #include <vector>
 
@@ -11,10 +12,15 @@ namespace treerecon::io {
 // mesh cannot be written faithfully: Mesh::validate failures, no triangles, non-finite origin,
 // normals or UVs, material factors outside [0, 1], textures that are not PNG, or a material
 // range naming a material that does not exist.
-void check_meshes_for_writing(const std::string& path, const std::vector<Mesh>& meshes);
+void check_meshes_for_writing(const std::string& path, std::span<const Mesh> meshes);
 
 // "mesh 'tree_LOD1': " when a label helps, else "".
-std::string mesh_label(const std::vector<Mesh>& meshes, std::size_t i);
+std::string mesh_label(std::span<const Mesh> meshes, std::size_t i);
+
+// The writers behind write_glb_meshes / write_obj_meshes, on a span so that write_mesh(mesh)
+// does not copy the mesh into a vector.
+void write_glb_span(const std::string& path, std::span<const Mesh> meshes);
+void write_obj_span(const std::string& path, std::span<const Mesh> meshes);
 
 // True if `bytes` start with the 8-byte PNG signature.
 bool is_png(const std::vector<std::uint8_t>& bytes);

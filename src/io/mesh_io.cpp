@@ -16,11 +16,7 @@ constexpr const char* kSupported = "supported: .glb, .obj, .ply";
   throw InputError(path, "unknown mesh extension '." + ext + "'; " + kSupported);
 }
 
-}  // namespace
-
-void write_mesh(const std::string& path, const Mesh& mesh) { write_meshes(path, std::vector<Mesh>{mesh}); }
-
-void write_meshes(const std::string& path, const std::vector<Mesh>& meshes) {
+void write_span(const std::string& path, std::span<const Mesh> meshes) {
   const std::string ext = file_extension(path);
   if (ext != "glb" && ext != "obj" && ext != "ply") unknown_extension(path, ext);
   if (ext == "ply" && meshes.size() > 1) {
@@ -28,13 +24,19 @@ void write_meshes(const std::string& path, const std::vector<Mesh>& meshes) {
   }
   io::check_meshes_for_writing(path, meshes);
   if (ext == "glb") {
-    io::write_glb_meshes(path, meshes);
+    io::write_glb_span(path, meshes);
   } else if (ext == "obj") {
-    io::write_obj_meshes(path, meshes);
+    io::write_obj_span(path, meshes);
   } else {
     io::write_ply_mesh(path, meshes.front());
   }
 }
+
+}  // namespace
+
+void write_mesh(const std::string& path, const Mesh& mesh) { write_span(path, std::span<const Mesh>(&mesh, 1)); }
+
+void write_meshes(const std::string& path, const std::vector<Mesh>& meshes) { write_span(path, meshes); }
 
 std::vector<Mesh> read_meshes(const std::string& path) {
   const std::string ext = file_extension(path);

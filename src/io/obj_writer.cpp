@@ -71,7 +71,7 @@ std::string mtl_text(const std::vector<MtlEntry>& entries) {
   return t;
 }
 
-void write_obj(std::ostream& out, const std::string& mtl_name, const std::vector<Mesh>& meshes,
+void write_obj(std::ostream& out, const std::string& mtl_name, std::span<const Mesh> meshes,
                const std::vector<std::vector<std::string>>& material_names) {
   std::string t = "# treerecon " TREERECON_VERSION "\nmtllib " + mtl_name + "\n";
   auto flush = [&](bool force) {
@@ -155,7 +155,9 @@ void write_obj(std::ostream& out, const std::string& mtl_name, const std::vector
 
 }  // namespace
 
-void write_obj_meshes(const std::string& path, const std::vector<Mesh>& meshes) {
+void write_obj_meshes(const std::string& path, const std::vector<Mesh>& meshes) { write_obj_span(path, meshes); }
+
+void write_obj_span(const std::string& path, std::span<const Mesh> meshes) {
   check_meshes_for_writing(path, meshes);
   const fs::path obj_path(path);
   const std::string stem = obj_path.stem().string();
