@@ -1,11 +1,13 @@
-// glTF 2.0 binary reader (tinygltf), for `treerecon info` and round-trip tests. Returns one Mesh
+// glTF 2.0 binary reader (tinygltf; bufferView ranges checked first), for `treerecon info` and round-trip tests. Returns one Mesh
 // per glTF mesh in glTF coordinates (Y-up, node transforms not applied), materials by name.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
 #include <tiny_gltf.h>
 
 #include "io/formats.h"
@@ -194,15 +196,74 @@ Material convert_material(const tinygltf::Model& model, int index, const Accesso
   return m;
 }
 
+// tinygltf 2.7 reads image bufferViews without checking them against their buffer, so a
+// hostile file could make it read out of bounds. Check every bufferView's range against its
+// buffer's declared byteLength (and the GLB's own BIN chunk) before handing the bytes over.
+void precheck_glb(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  auto u32 = [&](std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, bytes.data() + at, 4);
+    return v;
+  };
+  if (bytes.size() < 20 || std::memcmp(bytes.data(), "glTF", 4) != 0) {
+    throw InputError(path, "not a glTF binary (no 'glTF' header)");
+  }
+  if (u32(4) != 2) throw InputError(path, "glTF binary version " + std::to_string(u32(4)) + ", expected 2");
+  const std::uint64_t json_length = u32(12);
+  if (u32(16) != 0x4E4F534Au || 20 + json_length > bytes.size()) throw InputError(path, "truncated or missing JSON chunk");
+  std::uint64_t bin_length = 0;
+  bool has_bin = false;
+  const std::uint64_t bin_at = 20 + ((json_length + 3) & ~std::uint64_t{3});
+  if (bin_at + 8 <= bytes.size() && u32(static_cast<std::size_t>(bin_at) + 4) == 0x004E4942u) {
+    has_bin = true;
+    bin_length = std::min<std::uint64_t>(u32(static_cast<std::size_t>(bin_at)), bytes.size() - bin_at - 8);
+  }
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(bytes.begin() + 20, bytes.begin() + 20 + static_cast<std::ptrdiff_t>(json_length));
+  } catch (const nlohmann::json::exception&) {
+    throw InputError(path, "the JSON chunk is not valid JSON");
+  }
+  if (!doc.is_object()) throw InputError(path, "the JSON chunk is not a glTF object");
+  std::vector<std::uint64_t> buffer_length;
+  if (const auto it = doc.find("buffers"); it != doc.end() && it->is_array()) {
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const auto& b = (*it)[i];
+      std::uint64_t len = 0;
+      if (b.is_object() && b.contains("byteLength") && b["byteLength"].is_number_unsigned()) len = b["byteLength"].get<std::uint64_t>();
+      const bool in_glb = i == 0 && b.is_object() && !b.contains("uri");
+      if (in_glb && (!has_bin || len > bin_length)) throw InputError(path, "buffer 0 is longer than the BIN chunk");
+      buffer_length.push_back(len);
+    }
+  }
+  if (const auto it = doc.find("bufferViews"); it != doc.end() && it->is_array()) {
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const auto& v = (*it)[i];
+      auto field = [&](const char* name) -> std::uint64_t {
+        if (!v.is_object() || !v.contains(name)) return 0;
+        if (!v[name].is_number_unsigned()) throw InputError(path, "bufferView " + std::to_string(i) + ": bad " + name);
+        return v[name].get<std::uint64_t>();
+      };
+      const std::uint64_t buffer = field("buffer"), offset = field("byteOffset"), length = field("byteLength");
+      if (buffer >= buffer_length.size() || offset > buffer_length[buffer] || length > buffer_length[buffer] - offset) {
+        throw InputError(path, "bufferView " + std::to_string(i) + " lies outside its buffer");
+      }
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<Mesh> read_glb_meshes(const std::string& path) {
-  require_readable_file(path);
+  const std::vector<std::uint8_t> bytes = read_file_bytes(path);
+  precheck_glb(path, bytes);
+  if (bytes.size() > 0xFFFFFFFFu) throw InputError(path, "larger than 4 GiB, the GLB limit");
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(keep_image_bytes, nullptr);
   tinygltf::Model model;
   std::string err, warn;
-  if (!loader.LoadBinaryFromFile(&model, &err, &warn, path)) {
+  const std::string base_dir = std::filesystem::path(path).parent_path().string();
+  if (!loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), static_cast<unsigned int>(bytes.size()), base_dir)) {
     throw InputError(path, "not a readable glTF binary: " + first_line(err));
   }
   const AccessorReader reader(path, model);

@@ -240,7 +240,7 @@ TEST(Glb, ReadingBadFilesGivesClearErrors) {
     read_meshes(junk);
     FAIL() << "no error";
   } catch (const InputError& e) {
-    EXPECT_EQ(e.detail().rfind("not a readable glTF binary: ", 0), 0u) << e.what();
+    EXPECT_EQ(e.detail(), "not a glTF binary (no 'glTF' header)");
   }
   // A truncated copy of a good file.
   const std::string good = (dir / "good.glb").string();
@@ -250,6 +250,65 @@ TEST(Glb, ReadingBadFilesGivesClearErrors) {
   const std::string cut = (dir / "cut.glb").string();
   { std::ofstream(cut, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())); }
   EXPECT_THROW(read_meshes(cut), InputError);
+}
+
+// Rebuilds a .glb from its (edited) JSON and the original BIN chunk.
+void rewrite_glb_json(const std::string& from, const std::string& to, const nlohmann::json& j) {
+  const auto bytes = read_file_bytes(from);
+  std::uint32_t json_length = 0;
+  std::memcpy(&json_length, bytes.data() + 12, 4);
+  std::string text = j.dump();
+  while (text.size() % 4) text += ' ';
+  std::vector<std::uint8_t> out(bytes.begin(), bytes.begin() + 12);
+  const auto n = static_cast<std::uint32_t>(text.size());
+  out.insert(out.end(), reinterpret_cast<const std::uint8_t*>(&n), reinterpret_cast<const std::uint8_t*>(&n) + 4);
+  out.insert(out.end(), {'J', 'S', 'O', 'N'});
+  out.insert(out.end(), text.begin(), text.end());
+  out.insert(out.end(), bytes.begin() + 20 + json_length, bytes.end());
+  const auto total = static_cast<std::uint32_t>(out.size());
+  std::memcpy(out.data() + 8, &total, 4);
+  std::ofstream(to, std::ios::binary).write(reinterpret_cast<const char*>(out.data()), static_cast<std::streamsize>(out.size()));
+}
+
+TEST(Glb, HostileRangesAreInputErrors) {
+  const auto dir = temp_dir();
+  const std::string good = (dir / "good.glb").string();
+  write_meshes(good, test::tree_lods());
+  const auto j = glb_json(good);
+  const std::string bad = (dir / "bad.glb").string();
+  {
+    auto k = j;  // the image's bufferView points far past the buffer
+    k["bufferViews"][k["images"][0]["bufferView"].get<std::size_t>()]["byteOffset"] = 4000000000u;
+    rewrite_glb_json(good, bad, k);
+    try {
+      read_meshes(bad);
+      FAIL() << "no error";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.detail(), "bufferView " + std::to_string(k["images"][0]["bufferView"].get<int>()) + " lies outside its buffer");
+    }
+  }
+  {
+    auto k = j;  // an accessor reading past its bufferView
+    k["accessors"][0]["count"] = 1000000;
+    rewrite_glb_json(good, bad, k);
+    try {
+      read_meshes(bad);
+      FAIL() << "no error";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.detail(), "mesh 'tree_LOD0' primitive 0 POSITION reads past the end of its bufferView");
+    }
+  }
+  {
+    auto k = j;  // lines instead of triangles
+    k["meshes"][0]["primitives"][0]["mode"] = 1;
+    rewrite_glb_json(good, bad, k);
+    try {
+      read_meshes(bad);
+      FAIL() << "no error";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.detail(), "mesh 'tree_LOD0' primitive 0: mode 1 is not triangles");
+    }
+  }
 }
 
 TEST(MeshIo, DispatchErrorsNameTheFile) {
