@@ -92,7 +92,7 @@ class GlbBuilder {
  private:
   int texture(const std::vector<std::uint8_t>& png, const std::string& name) {
     for (std::size_t i = 0; i < textures_.size(); ++i) {
-      if (*textures_[i] == png) return static_cast<int>(i);
+      if (textures_[i] == png) return static_cast<int>(i);
     }
     if (model_.samplers.empty()) {
       tinygltf::Sampler s;
@@ -112,13 +112,13 @@ class GlbBuilder {
     t.sampler = 0;
     t.source = static_cast<int>(model_.images.size() - 1);
     model_.textures.push_back(std::move(t));
-    textures_.push_back(&png);
+    textures_.push_back(png);  // a copy: callers' materials may not outlive the builder
     return static_cast<int>(model_.textures.size() - 1);
   }
 
   tinygltf::Model& model_;
   std::vector<Material> materials_;
-  std::vector<const std::vector<std::uint8_t>*> textures_;
+  std::vector<std::vector<std::uint8_t>> textures_;
 };
 
 int add_mesh(GlbBuilder& b, tinygltf::Model& model, const Mesh& mesh, const std::string& fallback_name) {

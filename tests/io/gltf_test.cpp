@@ -142,6 +142,30 @@ TEST(Glb, LargeMeshUsesUint32Indices) {
   EXPECT_EQ(back[0].materials.at(0).name, "default");
 }
 
+TEST(Glb, TexturesAreSharedByContent) {
+  std::vector<Mesh> meshes{test::tree_mesh("a", 4, 2, 1), test::tree_mesh("b", 4, 2, 1), test::tree_mesh("c", 4, 2, 1)};
+  meshes[1].materials[1].name = "needles";
+  meshes[1].materials[1].base_color_png.push_back(0);  // other bytes: a second image
+  meshes[2].materials[1].name = "leaves_2";            // same bytes as "leaves": same image
+  const std::string path = (temp_dir() / "t.glb").string();
+  write_meshes(path, meshes);
+  const auto j = glb_json(path);
+  EXPECT_EQ(j["materials"].size(), 4u);  // bark (shared), leaves, needles, leaves_2
+  ASSERT_EQ(j["images"].size(), 2u);
+  ASSERT_EQ(j["textures"].size(), 2u);
+  auto texture_of = [&](const std::string& name) {
+    for (const auto& m : j["materials"]) {
+      if (m["name"] == name) return m["pbrMetallicRoughness"]["baseColorTexture"]["index"].get<int>();
+    }
+    return -1;
+  };
+  EXPECT_EQ(texture_of("leaves"), 0);
+  EXPECT_EQ(texture_of("needles"), 1);
+  EXPECT_EQ(texture_of("leaves_2"), 0);
+  const auto back = read_meshes(path);
+  EXPECT_EQ(back[1].materials[1].base_color_png, meshes[1].materials[1].base_color_png);
+}
+
 TEST(Glb, BytesAreDeterministic) {
   const auto dir = temp_dir();  // same file name (the root node is named after it), two folders
   fs::create_directories(dir / "a");
