@@ -284,8 +284,9 @@ std::vector<Mesh> parse_ply_meshes(const std::uint8_t* data, std::size_t size, c
           mesh.normals.push_back(n);
         }
         if (has_uvs) {
+          // PLY (MeshLab) puts v = 0 at the bottom of the image; Mesh follows glTF (v = 0 at the top).
           const Eigen::Vector2f uv(static_cast<float>(r.value(static_cast<std::size_t>(tu))),
-                                   static_cast<float>(r.value(static_cast<std::size_t>(tv))));
+                                   1.0f - static_cast<float>(r.value(static_cast<std::size_t>(tv))));
           if (!uv.allFinite()) {
             throw InputError(source, "vertex " + std::to_string(r.record_index()) + ": texture coordinate is not finite");
           }
@@ -378,7 +379,7 @@ void write_ply_mesh(const std::string& path, const Mesh& mesh) {
       }
       if (has_uvs) {
         w.put(mesh.uvs[i].x());
-        w.put(mesh.uvs[i].y());
+        w.put(1.0f - mesh.uvs[i].y());  // v = 0 at the bottom in PLY, at the top in Mesh (glTF)
       }
       if (has_colors) {
         for (auto c : mesh.colors[i]) w.put(c);

@@ -34,7 +34,8 @@ class Mesh {
   UpAxis up = UpAxis::Z;
   std::vector<Eigen::Vector3f> positions;
   std::vector<Eigen::Vector3f> normals;  // empty or one per vertex
-  std::vector<Eigen::Vector2f> uvs;      // empty or one per vertex
+  std::vector<Eigen::Vector2f> uvs;      // empty or one per vertex; glTF convention: v = 0 at the
+                                         // top of the image (OBJ and PLY writers store 1 - v)
   std::vector<Rgba8> colors;             // empty or one per vertex
   std::vector<std::uint32_t> indices;    // triangles, 3 per face
   std::vector<Submesh> submeshes;        // empty means one submesh of material 0 over all
