@@ -154,7 +154,7 @@ TEST(Ply, MeshAsciiPolygonsTexturesFloatColours) {
   ASSERT_EQ(m.vertex_count(), 5u);
   EXPECT_EQ(m.indices, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4}));
   ASSERT_EQ(m.uvs.size(), 5u);
-  EXPECT_EQ(m.uvs[2], Eigen::Vector2f(1, 1));
+  EXPECT_EQ(m.uvs[2], Eigen::Vector2f(1, 0));  // file (1, 1): v flipped to the glTF convention
   ASSERT_EQ(m.colors.size(), 5u);
   EXPECT_EQ(m.colors[0], (Rgba8{255, 0, 0, 255}));
   EXPECT_EQ(m.colors[4], (Rgba8{128, 128, 128, 255}));
