@@ -25,11 +25,14 @@ find_package(CLI11 REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
+include(TreereconOpenCV)
 
 # Modules, in dependency order. One static library per folder under src/.
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
 treerecon_module(mesh DEPS treerecon::core)
+treerecon_module(image DEPS treerecon::core treerecon_opencv)
+treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)
 
 add_subdirectory(apps/treerecon)
 

@@ -1,0 +1,166 @@
+#pragma once
+// The bounding volume of the single-view method: a stack of primitives along a vertical trunk
+// axis, measured from a tree silhouette, as a signed distance function (negative inside).
+//
+// Frame (glTF's): metres, Y up, the photo's camera looks along -Z, image right is +X, the root
+// sits at the origin, the axis is the Y axis.
+//
+// Primitive i spans heights [y0, y1] and reaches `left` metres towards -X and `right` towards +X
+// (the silhouette's row span, measured from the axis). Around the axis the two sides are joined
+// by the circle through both silhouette points: centre c = (right - left) / 2 on X, radius
+// a = (right + left) / 2, so the radius at azimuth phi (0 = +X) runs smoothly from `right` to
+// `left`: r(phi) = c cos(phi) + sqrt(a^2 - c^2 sin^2(phi)). Seen from the front the volume covers
+// exactly [-left, right]; from the side it is as wide as the mean, and the distance stays exact
+// for one primitive (a linear blend in phi is not Lipschitz near the axis).
+// Primitives are combined by the polynomial smooth minimum (Quilez) of the two nearest ones,
+// which is order independent and keeps the bound; an optional seeded disturbance thins the
+// volume away from the z = 0 plane to break the rotational symmetry without changing the front
+// silhouette. The result is a distance bound: |f(a) - f(b)| <= |a - b|.
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "treerecon/core/progress.h"
+#include "treerecon/core/report.h"
+#include "treerecon/core/types.h"
+#include "treerecon/image/image.h"
+
+namespace treerecon {
+
+enum class PrimitiveKind : std::uint8_t { Cylinder, Sphere, Box };
+std::string to_string(PrimitiveKind kind);
+
+struct VolumePrimitive {
+  double y0 = 0, y1 = 0;       // metres, y0 < y1
+  double left = 0, right = 0;  // metres from the axis, >= 0, left + right > 0
+};
+
+// Where the volume came from (informative; kept in VOLUME.json).
+struct VolumeSource {
+  std::string path;
+  std::string mode;  // photo, mask, alpha
+  int width = 0, height = 0;
+  double axis_px = 0;         // axis column (continuous, pixel edges at integers)
+  double root_row_px = 0;     // image row of the root (bottom edge of the lowest silhouette row)
+  double marker_row_px = 0;
+};
+
+struct Asymmetry {
+  std::uint64_t seed = 1;
+  double amplitude = 0.0;  // 0 = rotationally symmetric; up to 0.5 = thinned up to half from the side
+};
+
+class Volume {
+ public:
+  Volume() = default;
+  // Throws InputError (naming `source`) on bad primitives; sorts nothing: primitives must be in
+  // increasing, non-overlapping height order.
+  Volume(std::vector<VolumePrimitive> primitives, PrimitiveKind kind, double blend, Asymmetry asymmetry,
+         const std::string& where = "volume");
+
+  // Signed distance bound at p (metres, volume frame).
+  double distance(const Eigen::Vector3d& p) const;
+  // Batch evaluation, parallel (TBB), deterministic. `out` is resized.
+  void distance(const std::vector<Eigen::Vector3d>& points, std::vector<double>& out) const;
+  // Central-difference gradient (unit length where the SDF is smooth).
+  Eigen::Vector3d gradient(const Eigen::Vector3d& p, double h = 1e-4) const;
+  // A lower bound of distance(p) from the bounding cylinder alone (cheap; for ray clipping).
+  double bound_distance(const Eigen::Vector3d& p) const;
+
+  Aabb3d bounds() const;
+  double height() const { return primitives_.empty() ? 0.0 : primitives_.back().y1; }
+  const std::vector<VolumePrimitive>& primitives() const noexcept { return primitives_; }
+  PrimitiveKind kind() const noexcept { return kind_; }
+  double blend() const noexcept { return blend_; }
+  const Asymmetry& asymmetry() const noexcept { return asymmetry_; }
+  // The Lipschitz constant the raw field is divided by (1 without asymmetry).
+  double lipschitz_scale() const noexcept { return lip_; }
+  // The disturbance's plane waves (kx, ky, kz, phase) and the |z| cap, for the shader export.
+  std::vector<std::array<double, 4>> waves() const;
+  double asymmetry_reach() const noexcept { return asym_s_; }
+
+  // Root, axis and marker in the volume frame; the root is the origin.
+  Eigen::Vector3d root() const { return Eigen::Vector3d::Zero(); }
+  Eigen::Vector3d axis() const { return Eigen::Vector3d::UnitY(); }
+  Eigen::Vector3d marker() const { return Eigen::Vector3d(0, marker_height, 0); }
+  double trunk_radius() const { return trunk_radius_m; }
+
+  // Metadata from building (kept through save/load).
+  double marker_height = 0;     // metres: top of the root, where the trunk meets the crown
+  double trunk_radius_m = 0;    // half the trunk width at the root
+  double scale_m_per_px = 0;
+  bool silhouette_complete = true;
+  std::vector<std::string> cut_sides;  // image borders the silhouette touches
+  VolumeSource source;
+
+  nlohmann::json to_json() const;
+  // Throws InputError(source, "<json path>: what is wrong").
+  static Volume from_json(const nlohmann::json& j, const std::string& source);
+
+ private:
+  void prepare(const std::string& where);
+  double raw_distance(double x, double y, double z) const;
+  double primitive_distance(std::size_t i, double x, double y, double z) const;
+
+  std::vector<VolumePrimitive> primitives_;
+  PrimitiveKind kind_ = PrimitiveKind::Cylinder;
+  double blend_ = 0;
+  Asymmetry asymmetry_;
+  double lip_ = 1.0;
+  // Derived per primitive: centre x, radius, mid height, half height.
+  struct Derived {
+    double c, a, ym, hh, ylo, yhi;  // ylo/yhi: the primitive's vertical extent
+  };
+  std::vector<Derived> derived_;
+  // Blocks of consecutive primitives with their vertical extent and radial reach from the axis.
+  struct Block {
+    double ylo, yhi, reach;
+    std::uint32_t first, last;  // [first, last)
+  };
+  std::vector<Block> blocks_;
+  std::vector<double> yhi_prefix_, ylo_suffix_;
+  double reach_ = 0, ylo_ = 0, yhi_ = 0;
+  // Disturbance: plane waves.
+  struct Wave {
+    double kx, ky, kz, phase;
+  };
+  std::vector<Wave> waves_;
+  double asym_s_ = 0;
+};
+
+void save_volume(const std::string& path, const Volume& volume);
+Volume load_volume(const std::string& path);
+
+// --- Building from a silhouette ---
+
+struct VolumeOptions {
+  double height_m = 10.0;
+  PrimitiveKind kind = PrimitiveKind::Cylinder;
+  double step_px = 0;         // 0 = "radius": the smaller radius (split where the edge moves)
+  double blend_m = -1;        // < 0: automatic, a third of the median step height
+  Asymmetry asymmetry{1, 0.15};
+  double edge_tolerance = 0.04;  // radius mode: a step ends when an edge moves > this * radius (>= 1 px)
+};
+
+// The silhouette measurements behind a volume, in pixels (image rows top-down).
+struct SilhouetteAnalysis {
+  int top = 0, bottom = 0;          // rows of the silhouette
+  double axis_x = 0;                // continuous column of the axis
+  double root_width_px = 0;         // trunk width at the root (smoothed)
+  int marker_row = 0;               // top of the root
+  bool complete = true;
+  std::vector<std::string> cut_sides;
+  std::vector<double> left_px, right_px;  // per row top..bottom: axis to outermost edge
+};
+
+SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source);
+
+// Walks up the axis and builds the primitive stack (stages 3 to 6). Throws InputError when the
+// silhouette is unusable.
+Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::string& source,
+                    Report* report = nullptr, SilhouetteAnalysis* analysis = nullptr);
+
+}  // namespace treerecon

@@ -1,0 +1,198 @@
+// Stages 3 to 6: root and axis, marker, cylinder stack, from a cleaned silhouette.
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
+#include "treerecon/core/error.h"
+#include "treerecon/sdf/volume.h"
+
+namespace treerecon {
+
+namespace {
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  if (v.size() % 2 == 1) return *mid;
+  const double hi = *mid;
+  const double lo = *std::max_element(v.begin(), mid);
+  return 0.5 * (lo + hi);
+}
+}  // namespace
+
+SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source) {
+  SilhouetteAnalysis a;
+  const int W = mask.width, H = mask.height;
+  std::vector<int> lo(static_cast<std::size_t>(H), -1), hi(static_cast<std::size_t>(H), -1), cnt(static_cast<std::size_t>(H), 0);
+  a.top = H;
+  a.bottom = -1;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (mask.at(x, y)) {
+        if (lo[static_cast<std::size_t>(y)] < 0) lo[static_cast<std::size_t>(y)] = x;
+        hi[static_cast<std::size_t>(y)] = x;
+        ++cnt[static_cast<std::size_t>(y)];
+        a.top = std::min(a.top, y);
+        a.bottom = std::max(a.bottom, y);
+      }
+  if (a.bottom < 0) throw InputError(source, "the silhouette is empty");
+  const int hs = a.bottom - a.top + 1;
+  if (hs < 8) throw InputError(source, "the silhouette is only " + std::to_string(hs) + " rows high");
+
+  // Root: a window slid over the lowest 15 % of the silhouette finds the narrowest section of the
+  // smoothed width profile (the trunk, above flare and ground clutter); the root is the centroid
+  // of the lowest window's pixels within reach of that trunk section. The axis is vertical
+  // through it (more robust than PCA or the major axis for crowns wider than tall).
+  const int win = std::max(3, static_cast<int>(std::lround(0.03 * hs)));
+  const auto window_width = [&](int y_bottom) {
+    double s = 0;
+    int n = 0;
+    for (int y = y_bottom; y > y_bottom - win && y >= a.top; --y, ++n) s += cnt[static_cast<std::size_t>(y)];
+    return n > 0 ? s / n : 0.0;
+  };
+  int narrow = a.bottom;
+  double narrow_w = window_width(a.bottom);
+  for (int y = a.bottom; y >= a.bottom - std::max(win, static_cast<int>(0.15 * hs)) && y - win + 1 >= a.top; --y) {
+    const double w = window_width(y);
+    if (w < narrow_w) {
+      narrow_w = w;
+      narrow = y;
+    }
+  }
+  double trunk_cx = 0;
+  {
+    double s = 0;
+    int n = 0;
+    for (int y = narrow; y > narrow - win && y >= a.top; --y)
+      for (int x = lo[static_cast<std::size_t>(y)]; x <= hi[static_cast<std::size_t>(y)]; ++x)
+        if (mask.at(x, y)) {
+          s += x + 0.5;
+          ++n;
+        }
+    trunk_cx = n ? s / n : 0.5 * (lo[static_cast<std::size_t>(narrow)] + hi[static_cast<std::size_t>(narrow)] + 1);
+  }
+  {
+    const double reach = std::max(2.0, 1.5 * narrow_w);
+    double s = 0, wsum = 0;
+    int n = 0;
+    for (int y = a.bottom; y > a.bottom - win && y >= a.top; --y) {
+      int row_n = 0;
+      for (int x = std::max(0, static_cast<int>(trunk_cx - reach)); x <= std::min(W - 1, static_cast<int>(trunk_cx + reach)); ++x)
+        if (mask.at(x, y)) {
+          s += x + 0.5;
+          ++n;
+          ++row_n;
+        }
+      wsum += row_n;
+    }
+    a.axis_x = n ? s / n : trunk_cx;
+    a.root_width_px = wsum / win;
+  }
+  if (a.root_width_px <= 0) a.root_width_px = narrow_w;
+
+  // Marker: the first row above the root where the smoothed width exceeds the trunk's clearly
+  // (twice the trunk, and by a tenth of the widest row).
+  double max_w = 0;
+  for (int y = a.top; y <= a.bottom; ++y) max_w = std::max(max_w, static_cast<double>(cnt[static_cast<std::size_t>(y)]));
+  const double trunk_w = std::max(1.0, narrow_w);
+  a.marker_row = a.top;
+  for (int y = narrow; y >= a.top; --y) {
+    if (window_width(y) > std::max(2.0 * trunk_w, trunk_w + 0.1 * max_w)) {
+      a.marker_row = std::min(narrow, y + win / 2);
+      break;
+    }
+  }
+
+  // Radii per row: axis to the outermost silhouette edge on each side.
+  for (int y = a.top; y <= a.bottom; ++y) {
+    const double l = a.axis_x - lo[static_cast<std::size_t>(y)];
+    const double r = hi[static_cast<std::size_t>(y)] + 1 - a.axis_x;
+    a.left_px.push_back(std::max(0.0, l));
+    a.right_px.push_back(std::max(0.0, r));
+  }
+  if (a.top == 0) a.cut_sides.push_back("top");
+  if (a.bottom == H - 1) a.cut_sides.push_back("bottom");
+  bool left = false, right = false;
+  for (int y = a.top; y <= a.bottom; ++y) {
+    left = left || mask.at(0, y);
+    right = right || mask.at(W - 1, y);
+  }
+  if (left) a.cut_sides.push_back("left");
+  if (right) a.cut_sides.push_back("right");
+  a.complete = a.cut_sides.empty();
+  return a;
+}
+
+Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::string& source, Report* report,
+                    SilhouetteAnalysis* analysis_out) {
+  if (!(options.height_m > 0) || !std::isfinite(options.height_m)) throw InputError(source, "--height must be > 0");
+  std::optional<Report::Stage> st;
+  if (report) st.emplace(*report, "axis");
+  SilhouetteAnalysis a = analyse_silhouette(mask, source);
+  st.reset();
+  if (report) st.emplace(*report, "stack");
+  const int hs = a.bottom - a.top + 1;
+  const double scale = options.height_m / hs;
+  const double root_row = a.bottom + 1.0;  // bottom edge of the lowest row
+  const auto L = [&](int y) { return a.left_px[static_cast<std::size_t>(y - a.top)]; };
+  const auto R = [&](int y) { return a.right_px[static_cast<std::size_t>(y - a.top)]; };
+
+  // Walk up the axis. Each step's radii are the medians of its rows (least absolute area error).
+  std::vector<VolumePrimitive> prims;
+  std::vector<double> steps;
+  const double min_r = 0.25;  // px: keeps a primitive where the silhouette is entirely one side
+  for (int y = a.bottom; y >= a.top;) {
+    int n = 0;
+    if (options.step_px > 0) {
+      n = std::max(1, static_cast<int>(std::lround(options.step_px)));
+    } else {
+      n = std::max(1, static_cast<int>(std::floor(std::min(L(y), R(y)))));
+    }
+    const int y_end_max = std::max(a.top, y - n + 1);
+    int y_end = y;
+    if (options.step_px <= 0) {
+      // Radius mode: the step also ends where an edge has moved by more than the tolerance.
+      const double tl = std::max(1.0, options.edge_tolerance * L(y)), tr = std::max(1.0, options.edge_tolerance * R(y));
+      while (y_end - 1 >= y_end_max && std::abs(L(y_end - 1) - L(y)) <= tl && std::abs(R(y_end - 1) - R(y)) <= tr) --y_end;
+    } else {
+      y_end = y_end_max;
+    }
+    std::vector<double> ls, rs;
+    for (int k = y; k >= y_end; --k) {
+      ls.push_back(L(k));
+      rs.push_back(R(k));
+    }
+    double l = median(ls), r = median(rs);
+    if (l + r < min_r) {
+      l = std::max(l, 0.5 * min_r);
+      r = std::max(r, 0.5 * min_r);
+    }
+    VolumePrimitive p;
+    p.y0 = (root_row - (y + 1)) * scale;
+    p.y1 = (root_row - y_end) * scale;
+    p.left = l * scale;
+    p.right = r * scale;
+    prims.push_back(p);
+    steps.push_back(p.y1 - p.y0);
+    y = y_end - 1;
+  }
+  // Keep y0 exactly equal to the previous y1 (no gaps from rounding).
+  for (std::size_t i = 1; i < prims.size(); ++i) prims[i].y0 = prims[i - 1].y1;
+  double blend = options.blend_m;
+  if (blend < 0) blend = 0.5 * median(steps);
+  Volume v(std::move(prims), options.kind, blend, options.asymmetry, source);
+  v.scale_m_per_px = scale;
+  v.marker_height = (root_row - a.marker_row) * scale;
+  v.trunk_radius_m = 0.5 * a.root_width_px * scale;
+  v.silhouette_complete = a.complete;
+  v.cut_sides = a.cut_sides;
+  v.source.width = mask.width;
+  v.source.height = mask.height;
+  v.source.axis_px = a.axis_x;
+  v.source.root_row_px = root_row;
+  v.source.marker_row_px = a.marker_row;
+  if (analysis_out) *analysis_out = std::move(a);
+  return v;
+}
+
+}  // namespace treerecon
