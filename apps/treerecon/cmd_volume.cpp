@@ -1,5 +1,6 @@
 // treerecon volume: photo or mask -> bounding volume (VOLUME.json), with optional mask, preview,
 // shader and mesh outputs.
+#include <cstdio>
 #include <filesystem>
 #include <optional>
 
@@ -44,6 +45,7 @@ struct VolumeArgs {
   double asymmetry = 0.1;
   bool force_mask = false;
   int mesh_resolution = 160;
+  std::string preview_size = "512x512";
 };
 
 PrimitiveKind parse_kind(const std::string& s) {
@@ -72,6 +74,7 @@ const bool registered = register_command(
       sub.add_option("-o,--output", a->output, "VOLUME.json")->required();
       sub.add_option("--mask-out", a->mask_out, "Write the cleaned silhouette mask (PNG)");
       sub.add_option("--preview", a->preview, "Write a sphere-traced preview (PNG)");
+      sub.add_option("--preview-size", a->preview_size, "WxH of the preview")->default_val("512x512");
       sub.add_option("--glsl", a->glsl, "Write a Shadertoy shader of the volume");
       sub.add_option("--mesh", a->mesh, "Write the volume as a triangle mesh (.obj, .glb, .ply)");
       sub.add_option("--mesh-resolution", a->mesh_resolution, "Voxels along the height for --mesh")
@@ -92,6 +95,10 @@ const bool registered = register_command(
         const PrimitiveKind kind = parse_kind(a->primitive);
         const double step = parse_step(a->step);
         if (a->blend != -1 && !(a->blend >= 0)) throw InputError("--blend", "must be >= 0 metres");
+        int pw = 0, ph = 0;
+        char extra = 0;
+        if (std::sscanf(a->preview_size.c_str(), "%dx%d%c", &pw, &ph, &extra) != 2 || pw < 1 || ph < 1 || pw > 16384 || ph > 16384)
+          throw InputError("--preview-size", "must be WxH with 1..16384 pixels each, not '" + a->preview_size + "'");
         if (!a->mesh.empty()) {
           const std::string ext = file_extension(a->mesh);
           if (ext != "obj" && ext != "glb" && ext != "ply") throw InputError(a->mesh, "--mesh must end in .obj, .glb or .ply");
@@ -128,6 +135,8 @@ const bool registered = register_command(
           ctx.progress.begin("volume: preview");
           RenderOptions ro;
           ro.azimuth_deg = 30;
+          ro.width = pw;
+          ro.height = ph;
           write_png(a->preview, render_volume(v, ro));
         }
         if (!a->glsl.empty()) {

@@ -20,7 +20,7 @@ Mesh mesh_volume(const Volume& volume, int resolution) {
   const int nx = cells.x() + 1, ny = cells.y() + 1, nz = cells.z() + 1;  // nodes
   const std::size_t total = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) * static_cast<std::size_t>(nz);
   if (total > 200'000'000ull) throw InputError("mesh", "mesh resolution too high for this volume");
-  const auto node = [&](int i, int j, int k) { return org + h * Eigen::Vector3d(i, j, k); };
+  const auto node = [&](int i, int j, int k) -> Eigen::Vector3d { return org + h * Eigen::Vector3d(i, j, k); };
   const auto idx = [&](int i, int j, int k) {
     return (static_cast<std::size_t>(k) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(j)) * static_cast<std::size_t>(nx) +
            static_cast<std::size_t>(i);

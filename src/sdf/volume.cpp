@@ -44,8 +44,8 @@ Volume::Volume(std::vector<VolumePrimitive> primitives, PrimitiveKind kind, doub
 }
 
 void Volume::prepare(const std::string& where) {
-  if (primitives_.empty()) throw InputError(where, "primitives: the volume has no primitives");
   if (!std::isfinite(blend_) || blend_ < 0) throw InputError(where, "blend: must be a finite value >= 0");
+  if (primitives_.empty()) throw InputError(where, "primitives: the volume has no primitives");
   if (!std::isfinite(asymmetry_.amplitude) || asymmetry_.amplitude < 0 || asymmetry_.amplitude > 0.5)
     throw InputError(where, "asymmetry/amplitude: must be in [0, 0.5]");
   derived_.clear();

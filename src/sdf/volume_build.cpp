@@ -97,8 +97,12 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
   const double trunk_w = std::max(1.0, narrow_w);
   a.marker_row = a.top;
   for (int y = narrow; y >= a.top; --y) {
-    if (window_width(y) > std::max(2.0 * trunk_w, trunk_w + 0.1 * max_w)) {
-      a.marker_row = std::min(narrow, y + win / 2);
+    const double wide = std::max(2.0 * trunk_w, trunk_w + 0.1 * max_w);
+    if (window_width(y) > wide) {
+      // The first wide row inside the window is the crown's lowest row; the marker is its lower edge.
+      int first = y;
+      while (first > a.top && cnt[static_cast<std::size_t>(first)] <= wide) --first;
+      a.marker_row = std::min(narrow, first + 1);
       break;
     }
   }
