@@ -85,7 +85,7 @@ const bool registered = register_command(
           ->default_val(10.0);
       sub.add_option("--primitive", a->primitive, "cylinder, sphere or box")->default_val("cylinder");
       sub.add_option("--step", a->step, "'radius' (the smaller radius) or a fixed step in pixels")->default_val("radius");
-      sub.add_option("--blend", a->blend, "Smooth-minimum radius k in metres (default: half the median step)");
+      sub.add_option("--blend", a->blend, "Smooth-minimum radius k in metres (default: the median step height)");
       sub.add_option("--seed", a->seed, "Seed of the asymmetry disturbance")->default_val(1);
       sub.add_option("--asymmetry", a->asymmetry, "Amplitude of the disturbance of the rotational symmetry, 0 to 0.5")
           ->check(CLI::Range(0.0, 0.5))

@@ -183,7 +183,7 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
   // Keep y0 exactly equal to the previous y1 (no gaps from rounding).
   for (std::size_t i = 1; i < prims.size(); ++i) prims[i].y0 = prims[i - 1].y1;
   double blend = options.blend_m;
-  if (blend < 0) blend = 0.5 * median(steps);
+  if (blend < 0) blend = median(steps);  // smooths the staircase; measured to keep the front IoU
   Volume v(std::move(prims), options.kind, blend, options.asymmetry, source);
   v.scale_m_per_px = scale;
   v.marker_height = (root_row - a.marker_row) * scale;
