@@ -88,12 +88,15 @@ void Volume::prepare(const std::string& where) {
     }
     blocks_.push_back(blk);
   }
-  yhi_prefix_.assign(blocks_.size(), 0);
-  ylo_suffix_.assign(blocks_.size(), 0);
-  for (std::size_t b = 0; b < blocks_.size(); ++b)
-    yhi_prefix_[b] = b == 0 ? blocks_[b].yhi : std::max(yhi_prefix_[b - 1], blocks_[b].yhi);
-  for (std::size_t b = blocks_.size(); b-- > 0;)
-    ylo_suffix_[b] = b + 1 == blocks_.size() ? blocks_[b].ylo : std::min(ylo_suffix_[b + 1], blocks_[b].ylo);
+  const std::size_t n = derived_.size();
+  reach_of_.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    reach_of_[i] = kind_ == PrimitiveKind::Box ? std::abs(derived_[i].c) + derived_[i].a * std::sqrt(2.0)
+                                               : std::abs(derived_[i].c) + derived_[i].a;
+  yhi_prefix_.assign(n, 0);
+  ylo_suffix_.assign(n, 0);
+  for (std::size_t i = 0; i < n; ++i) yhi_prefix_[i] = i == 0 ? derived_[i].yhi : std::max(yhi_prefix_[i - 1], derived_[i].yhi);
+  for (std::size_t i = n; i-- > 0;) ylo_suffix_[i] = i + 1 == n ? derived_[i].ylo : std::min(ylo_suffix_[i + 1], derived_[i].ylo);
   reach_ = 0;
   ylo_ = kInf;
   yhi_ = -kInf;
@@ -151,40 +154,43 @@ double Volume::primitive_distance(std::size_t i, double x, double y, double z) c
 }
 
 double Volume::raw_distance(double x, double y, double z) const {
-  // The two nearest primitives, found by scanning blocks outward in height from the query and
-  // skipping blocks whose bounding cylinder is farther than the second-nearest so far.
+  // The nearest primitive and, if it is within the blend radius k of it, the second nearest:
+  // smin(d1, d2) = d1 when d2 >= d1 + k, so primitives whose lower bound (from their bounding
+  // cylinder around the axis) reaches min(d2, d1 + k) cannot change the result. Primitives are
+  // visited outward in height from the query, and a direction stops once the vertical gap alone
+  // reaches that threshold (prefix/suffix extents keep this valid for overlapping spheres).
   const double rho = std::sqrt(x * x + z * z);
   double d1 = kInf, d2 = kInf;
-  const auto visit = [&](std::size_t b) {
-    const Block& blk = blocks_[b];
-    const double gy = std::max({blk.ylo - y, y - blk.yhi, 0.0});
-    const double gr = std::max(rho - blk.reach, 0.0);
-    // The bound only holds outside the block's cylinder (inside, primitives can be negative).
+  const std::size_t n = derived_.size();
+  const auto threshold = [&] { return std::min(d2, d1 + blend_); };
+  const auto visit = [&](std::size_t i) {
+    const Derived& d = derived_[i];
+    const double gy = std::max({d.ylo - y, y - d.yhi, 0.0});
+    const double gr = std::max(rho - reach_of_[i], 0.0);
     const double lb2 = gy * gy + gr * gr;
-    if (lb2 > 0 && (d2 < 0 || lb2 >= d2 * d2)) return;
-    for (std::uint32_t i = blk.first; i < blk.last; ++i) {
-      const double d = primitive_distance(i, x, y, z);
-      if (d < d1) {
-        d2 = d1;
-        d1 = d;
-      } else if (d < d2) {
-        d2 = d;
-      }
+    if (lb2 > 0) {
+      const double t = threshold();
+      if (t < 0 || lb2 >= t * t) return;  // outside its cylinder the bound holds
+    }
+    const double v = primitive_distance(i, x, y, z);
+    if (v < d1) {
+      d2 = d1;
+      d1 = v;
+    } else if (v < d2) {
+      d2 = v;
     }
   };
-  const std::size_t n = blocks_.size();
-  const std::size_t start = static_cast<std::size_t>(
-      std::min<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(n) - 1,
-                               std::lower_bound(yhi_prefix_.begin(), yhi_prefix_.end(), y) - yhi_prefix_.begin()));
-  for (std::size_t b = start; b < n; ++b) {
-    const double gap = ylo_suffix_[b] - y;
-    if (gap > 0 && gap >= d2) break;
-    visit(b);
+  const std::size_t start = static_cast<std::size_t>(std::min<std::ptrdiff_t>(
+      static_cast<std::ptrdiff_t>(n) - 1, std::lower_bound(yhi_prefix_.begin(), yhi_prefix_.end(), y) - yhi_prefix_.begin()));
+  for (std::size_t i = start; i < n; ++i) {
+    const double gap = ylo_suffix_[i] - y;
+    if (gap > 0 && gap >= threshold()) break;
+    visit(i);
   }
-  for (std::size_t b = start; b-- > 0;) {
-    const double gap = y - yhi_prefix_[b];
-    if (gap > 0 && gap >= d2) break;
-    visit(b);
+  for (std::size_t i = start; i-- > 0;) {
+    const double gap = y - yhi_prefix_[i];
+    if (gap > 0 && gap >= threshold()) break;
+    visit(i);
   }
   return d2 == kInf ? d1 : smin(d1, d2, blend_);
 }

@@ -121,7 +121,7 @@ class Volume {
     std::uint32_t first, last;  // [first, last)
   };
   std::vector<Block> blocks_;
-  std::vector<double> yhi_prefix_, ylo_suffix_;
+  std::vector<double> yhi_prefix_, ylo_suffix_, reach_of_;  // per primitive
   double reach_ = 0, ylo_ = 0, yhi_ = 0;
   // Disturbance: plane waves.
   struct Wave {
