@@ -42,7 +42,7 @@ struct VolumeArgs {
   std::string step = "radius";
   double blend = -1;
   std::uint64_t seed = 1;
-  double asymmetry = 0.1;
+  double asymmetry = 0.0;
   bool force_mask = false;
   int mesh_resolution = 160;
   std::string preview_size = "512x512";
@@ -89,7 +89,7 @@ const bool registered = register_command(
       sub.add_option("--seed", a->seed, "Seed of the asymmetry disturbance")->default_val(1);
       sub.add_option("--asymmetry", a->asymmetry, "Amplitude of the disturbance of the rotational symmetry, 0 to 0.5")
           ->check(CLI::Range(0.0, 0.5))
-          ->default_val(0.1);
+          ->default_val(0.0);
       sub.add_flag("--mask", a->force_mask, "Treat INPUT as a mask (grey levels >= 50 % are tree)");
       return [a](Context& ctx) {
         const PrimitiveKind kind = parse_kind(a->primitive);

@@ -141,7 +141,7 @@ struct VolumeOptions {
   PrimitiveKind kind = PrimitiveKind::Cylinder;
   double step_px = 0;         // 0 = "radius": the smaller radius (split where the edge moves)
   double blend_m = -1;        // < 0: automatic, the median step height
-  Asymmetry asymmetry{1, 0.15};
+  Asymmetry asymmetry{1, 0.0};  // off unless asked for
   double edge_tolerance = 0.04;  // radius mode: a step ends when an edge moves > this * radius (>= 1 px)
 };
 
