@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build pkg-config clang lld
   libeigen3-dev libnanoflann-dev nlohmann-json3-dev libcli11-dev libtinygltf-dev libstb-dev
   libtbb-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev glslang-tools
 )
 
 missing=()

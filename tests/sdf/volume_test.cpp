@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 
@@ -218,6 +219,18 @@ TEST(Volume, GlslHasTheShadertoyEntryAndAllPrimitives) {
   std::size_t count = 0;
   for (std::size_t pos = code.find("  vec4("); pos != std::string::npos; pos = code.find("  vec4(", pos + 1)) ++count;
   EXPECT_EQ(count, 37u);
+}
+
+TEST(Volume, GlslCompilesAsShadertoyWouldWrapIt) {
+  if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) GTEST_SKIP() << "glslangValidator absent";
+  const Volume v(stack(50), PrimitiveKind::Cylinder, 0.05, {1, 0.2});
+  const auto dir = test::temp_dir();
+  const auto path = dir / "volume.frag";
+  std::ofstream(path) << "#version 300 es\nprecision highp float;\nuniform vec3 iResolution;\nuniform float iTime;\n"
+                         "uniform vec4 iMouse;\nout vec4 outColor;\n"
+                      << volume_to_glsl(v) << "\nvoid main() { mainImage(outColor, gl_FragCoord.xy); }\n";
+  const std::string cmd = "glslangValidator " + path.string() + " > " + (dir / "log.txt").string() + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << "see " << (dir / "log.txt").string();
 }
 
 TEST(Volume, MeshIsClosedAndHasTheRightVolume) {
