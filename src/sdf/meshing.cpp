@@ -110,8 +110,8 @@ Mesh mesh_volume(const Volume& volume, int resolution) {
         if (step.norm() < h) p -= step;  // stay inside the cell's neighbourhood
         m.positions[q] = p.cast<float>();
       }
-      const Eigen::Vector3d n = volume.gradient(p, 0.25 * h);
-      m.normals[q] = n.norm() > 0 ? Eigen::Vector3f(n.normalized().cast<float>()) : Eigen::Vector3f(0, 1, 0);
+      // The gradient before the (sub-voxel) step serves as the normal: one gradient per vertex.
+      m.normals[q] = g2 > 1e-12 ? Eigen::Vector3f(g.normalized().cast<float>()) : Eigen::Vector3f(0, 1, 0);
     }
   });
   // One quad per grid edge with a sign change, between the four cells around it; wound so its

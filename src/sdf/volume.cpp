@@ -162,6 +162,7 @@ double Volume::raw_distance(double x, double y, double z) const {
   const double rho = std::sqrt(x * x + z * z);
   double d1 = kInf, d2 = kInf;
   const std::size_t n = derived_.size();
+  if (n == 0) return kInf;  // a default-constructed volume is empty
   const auto threshold = [&] { return std::min(d2, d1 + blend_); };
   const auto visit = [&](std::size_t i) {
     const Derived& d = derived_[i];

@@ -51,6 +51,12 @@ TEST(Volume, SingleCylinderIsExact) {
   EXPECT_NEAR(e.distance({1, 1, 2}), 0.0, 1e-12);
 }
 
+TEST(Volume, DefaultConstructedIsEmptyNotUndefined) {
+  const Volume v;
+  EXPECT_TRUE(std::isinf(v.distance({0, 0, 0})));
+  EXPECT_GT(v.distance({0, 0, 0}), 0);
+}
+
 TEST(Volume, SignInsideAndOutside) {
   for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box}) {
     const Volume v(stack(100), kind, 0.05, {3, 0.15});
