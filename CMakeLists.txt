@@ -30,6 +30,7 @@ find_package(Threads REQUIRED)
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
 treerecon_module(mesh DEPS treerecon::core)
+treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
 
 add_subdirectory(apps/treerecon)
 
