@@ -1,3 +1,4 @@
+#include "debug_optimize.h"  // first: see there
 #include "treerecon/cloud/clean.h"
 
 #include <algorithm>
@@ -137,7 +138,10 @@ PointCloud clean_point_cloud(CleanInput first, std::optional<CleanInput> second,
     report.set("icp/overlap", r.overlap);
     report.set("icp/converged", r.converged);
     report.set("icp/coarse_yaw_deg", r.coarse_yaw_deg);
-    const Eigen::Matrix4d m = r.transform.matrix();
+    // Reported in world coordinates: maps the second scan's points onto the first's.
+    Eigen::Isometry3d world = r.transform;
+    world.translation() = r.transform.translation() + cloud.origin() - r.transform.linear() * cloud.origin();
+    const Eigen::Matrix4d m = world.matrix();
     nlohmann::json rows = nlohmann::json::array();
     for (int i = 0; i < 4; ++i) rows.push_back({m(i, 0), m(i, 1), m(i, 2), m(i, 3)});
     report.set("icp/transform", rows);
@@ -188,34 +192,18 @@ PointCloud clean_point_cloud(CleanInput first, std::optional<CleanInput> second,
   report.set("removed/ground", removed_ground);
 
   std::size_t removed_clusters = 0;
-  const double link = o.cluster_link.value_or(4.0 * spacing);
+  const double link = o.cluster_link.value_or(6.0 * spacing);
   if (o.min_cluster.value_or(1) > 0) {
     auto s = report.stage("clusters");
     progress.begin("clean: isolated clusters");
-    std::size_t min_size = 0;
-    if (o.min_cluster) {
-      min_size = *o.min_cluster;
-      removed_clusters = small_cluster_mask(tree, link, min_size, keep).removed;
-    } else {
-      // Default: relative to the largest component (the tree), at least 10 points.
-      const auto labels = cluster_labels(tree, link, keep);
-      std::vector<std::size_t> sizes;
-      for (auto l : labels) {
-        if (l < 0) continue;
-        if (static_cast<std::size_t>(l) >= sizes.size()) sizes.resize(static_cast<std::size_t>(l) + 1, 0);
-        ++sizes[static_cast<std::size_t>(l)];
-      }
-      const std::size_t largest = sizes.empty() ? 0 : *std::max_element(sizes.begin(), sizes.end());
-      min_size = std::max<std::size_t>(10, largest / 1000);
-      for (std::size_t i = 0; i < labels.size(); ++i) {
-        if (labels[i] >= 0 && sizes[static_cast<std::size_t>(labels[i])] < min_size) {
-          keep[i] = false;
-          ++removed_clusters;
-        }
-      }
-      report.set("clusters/count", sizes.size());
-      report.set("clusters/largest", largest);
-    }
+    // Default: components below 0.01 % of the largest (the tree itself), at least 10 points.
+    const ClusterStats st = o.min_cluster ? small_cluster_mask(cloud.positions(), link, *o.min_cluster, keep)
+                                          : small_cluster_mask(cloud.positions(), link, 10, keep, 1e-4);
+    removed_clusters = st.removed;
+    const std::size_t min_size = st.min_size;
+    report.set("clusters/count", st.clusters);
+    report.set("clusters/removed", st.removed_clusters);
+    report.set("clusters/largest", st.largest);
     progress.end();
     report.set("parameters/min_cluster", min_size);
     report.set("parameters/cluster_link", link);

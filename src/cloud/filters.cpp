@@ -1,3 +1,4 @@
+#include "debug_optimize.h"  // first: see there
 #include "treerecon/cloud/filters.h"
 
 #include <algorithm>
@@ -7,6 +8,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/random.h"
@@ -202,10 +204,79 @@ std::vector<std::int32_t> cluster_labels(const KdTree& tree, double link_distanc
   return label;
 }
 
-ClusterStats small_cluster_mask(const KdTree& tree, double link_distance, std::size_t min_size,
-                                std::vector<bool>& keep) {
+std::vector<std::int32_t> grid_cluster_labels(const std::vector<Eigen::Vector3f>& points, double cell,
+                                              const std::vector<bool>& keep) {
+  const std::size_t n = points.size();
+  if (keep.size() != n) throw InternalError("grid_cluster_labels", "mask size does not match the points");
+  std::vector<std::int32_t> label(n, -1);
+  if (!(cell > 0)) throw InternalError("grid_cluster_labels", "cell size must be positive");
+  Eigen::AlignedBox3f box;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (keep[i]) box.extend(points[i]);
+  }
+  if (box.isEmpty()) return label;
+  constexpr std::int64_t kAxis = std::int64_t{1} << 21;
+  // Coarsen the cell if the extent would overflow 21 bits per axis (never at sane spacings).
+  double c = cell;
+  while (static_cast<double>(box.sizes().maxCoeff()) / c + 3 >= static_cast<double>(kAxis)) c *= 2;
+  auto cell_of = [&](const Eigen::Vector3f& p, int a) {
+    return static_cast<std::int64_t>(std::floor((static_cast<double>(p[a]) - box.min()[a]) / c)) + 1;
+  };
+  auto pack = [](std::int64_t x, std::int64_t y, std::int64_t z) {
+    return (static_cast<std::uint64_t>(z) << 42) | (static_cast<std::uint64_t>(y) << 21) | static_cast<std::uint64_t>(x);
+  };
+  std::vector<std::uint64_t> key(n, ~std::uint64_t{0});
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      if (keep[i]) key[i] = pack(cell_of(points[i], 0), cell_of(points[i], 1), cell_of(points[i], 2));
+    }
+  });
+  std::vector<std::uint64_t> cells;
+  cells.reserve(n / 4);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (keep[i]) cells.push_back(key[i]);
+  }
+  tbb::parallel_sort(cells.begin(), cells.end());
+  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  auto index_of = [&](std::uint64_t k) -> std::int64_t {
+    auto it = std::lower_bound(cells.begin(), cells.end(), k);
+    return it != cells.end() && *it == k ? it - cells.begin() : -1;
+  };
+  UnionFind uf(cells.size());
+  // Each cell links to its 13 "forward" neighbours (the other 13 link back to it).
+  for (std::size_t ci = 0; ci < cells.size(); ++ci) {
+    const auto x = static_cast<std::int64_t>(cells[ci] & (kAxis - 1));
+    const auto y = static_cast<std::int64_t>((cells[ci] >> 21) & (kAxis - 1));
+    const auto z = static_cast<std::int64_t>(cells[ci] >> 42);
+    for (int dz = 0; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          if (dz == 0 && (dy < 0 || (dy == 0 && dx <= 0))) continue;
+          const std::int64_t j = index_of(pack(x + dx, y + dy, z + dz));
+          if (j >= 0) uf.unite(static_cast<std::uint32_t>(ci), static_cast<std::uint32_t>(j));
+        }
+      }
+    }
+  }
+  // Roots are the smallest cell index of their component, so they are labelled first.
+  std::vector<std::int32_t> cell_label(cells.size(), -1);
+  std::int32_t next = 0;
+  for (std::size_t ci = 0; ci < cells.size(); ++ci) {
+    const std::uint32_t root = uf.find(static_cast<std::uint32_t>(ci));
+    cell_label[ci] = root == ci ? next++ : cell_label[root];
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      if (keep[i]) label[i] = cell_label[static_cast<std::size_t>(index_of(key[i]))];
+    }
+  });
+  return label;
+}
+
+ClusterStats small_cluster_mask(const std::vector<Eigen::Vector3f>& points, double cell, std::size_t min_size,
+                                std::vector<bool>& keep, double min_fraction_of_largest) {
   ClusterStats stats;
-  const std::vector<std::int32_t> label = cluster_labels(tree, link_distance, keep);
+  const std::vector<std::int32_t> label = grid_cluster_labels(points, cell, keep);
   std::int32_t count = 0;
   for (std::int32_t l : label) count = std::max(count, l + 1);
   std::vector<std::size_t> size(static_cast<std::size_t>(count), 0);
@@ -213,12 +284,23 @@ ClusterStats small_cluster_mask(const KdTree& tree, double link_distance, std::s
     if (l >= 0) ++size[static_cast<std::size_t>(l)];
   }
   stats.clusters = size.size();
-  for (std::size_t s : size) {
-    stats.largest = std::max(stats.largest, s);
-    if (s < min_size) ++stats.removed_clusters;
+  std::size_t largest_label = 0;
+  for (std::size_t c = 0; c < size.size(); ++c) {
+    if (size[c] > stats.largest) {
+      stats.largest = size[c];
+      largest_label = c;
+    }
+  }
+  stats.min_size = std::max(min_size, static_cast<std::size_t>(min_fraction_of_largest * static_cast<double>(stats.largest)));
+  std::vector<std::uint8_t> drop(size.size(), 0);
+  for (std::size_t c = 0; c < size.size(); ++c) {
+    if (size[c] < stats.min_size && c != largest_label) {
+      drop[c] = 1;
+      ++stats.removed_clusters;
+    }
   }
   for (std::size_t i = 0; i < label.size(); ++i) {
-    if (label[i] >= 0 && size[static_cast<std::size_t>(label[i])] < min_size) {
+    if (label[i] >= 0 && drop[static_cast<std::size_t>(label[i])]) {
       keep[i] = false;
       ++stats.removed;
     }

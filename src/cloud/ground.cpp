@@ -1,3 +1,4 @@
+#include "debug_optimize.h"  // first: see there
 #include "treerecon/cloud/ground.h"
 
 #include <algorithm>
@@ -79,13 +80,14 @@ GroundResult remove_ground(const std::vector<Eigen::Vector3f>& points, const Gro
     if (!inserted) it->second = std::min(it->second, points[i].z());
   }
   const double envelope = 2.0 * t + grid.cell * tan_max;
-  std::vector<Eigen::Vector3d> cand;
+  std::vector<Eigen::Vector3d> envelope_pts;
   for (std::size_t i = 0; i < points.size(); ++i) {
-    if (keep[i] && points[i].z() <= cell_min[grid.key(points[i])] + envelope) cand.push_back(points[i].cast<double>());
+    if (keep[i] && points[i].z() <= cell_min[grid.key(points[i])] + envelope) envelope_pts.push_back(points[i].cast<double>());
   }
-  // Bounded RANSAC cost: a seeded subsample of the envelope.
+  // Bounded RANSAC cost: hypotheses are scored on a seeded subsample of the envelope.
   Rng rng(options.seed);
-  constexpr std::size_t kMaxCand = 50000;
+  constexpr std::size_t kMaxCand = 10000;
+  std::vector<Eigen::Vector3d> cand = envelope_pts;
   if (cand.size() > kMaxCand) {
     for (std::size_t i = 0; i < kMaxCand; ++i) std::swap(cand[i], cand[i + rng.below(cand.size() - i)]);
     cand.resize(kMaxCand);
@@ -94,12 +96,21 @@ GroundResult remove_ground(const std::vector<Eigen::Vector3f>& points, const Gro
     result.reason = "too few points at the bottom";
     return result;
   }
+  // A band that is a large part of the tree's height cannot separate ground from trunk.
+  if (band > 0.05 * ext.z()) {
+    result.reason = "the cloud is too sparse to separate ground (band " + std::to_string(band) + " vs height " +
+                    std::to_string(ext.z()) + ")";
+    return result;
+  }
 
   // RANSAC (Fischler and Bolles 1981) restricted to near-horizontal planes.
   std::size_t best = 0;
   Eigen::Vector3d best_n = Eigen::Vector3d::UnitZ();
   double best_d = 0;
-  for (int it = 0; it < options.iterations; ++it) {
+  // Adaptive stopping (Fischler and Bolles 1981; Hartley and Zisserman 2004, sec. 4.7):
+  // enough samples that one is all-inlier with probability 0.999 at the best inlier ratio.
+  int needed = options.iterations;
+  for (int it = 0; it < std::min(needed, options.iterations); ++it) {
     const auto& a = cand[rng.below(cand.size())];
     const auto& b = cand[rng.below(cand.size())];
     const auto& c = cand[rng.below(cand.size())];
@@ -116,6 +127,10 @@ GroundResult remove_ground(const std::vector<Eigen::Vector3f>& points, const Gro
       best = count;
       best_n = n;
       best_d = d;
+      const double w = static_cast<double>(count) / static_cast<double>(cand.size());
+      const double fail = 1.0 - w * w * w;
+      if (fail <= 0) break;
+      needed = std::max(50, static_cast<int>(std::ceil(std::log(1e-3) / std::log(fail))));
     }
   }
   if (best < 3) {
@@ -137,7 +152,7 @@ GroundResult remove_ground(const std::vector<Eigen::Vector3f>& points, const Gro
   }
   inl.clear();
   double sq = 0;
-  for (const auto& p : cand) {
+  for (const auto& p : envelope_pts) {
     const double s = best_n.dot(p) + best_d;
     if (std::abs(s) < t) {
       inl.push_back(p);
@@ -186,7 +201,8 @@ GroundResult remove_ground(const std::vector<Eigen::Vector3f>& points, const Gro
     return result;
   }
   {
-    const double fc = std::max(4.0 * options.spacing, minor / 50.0);
+    // Cells of 3 spacings: a sampled surface fills most of them, scattered points do not.
+    const double fc = 3.0 * options.spacing;
     std::unordered_set<std::uint64_t> cells;
     for (std::size_t i = 0; i < u.size(); ++i) {
       if (u[i] < u0 || u[i] > u1 || v[i] < v0 || v[i] > v1) continue;

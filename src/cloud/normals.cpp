@@ -1,3 +1,4 @@
+#include "debug_optimize.h"  // first: see there
 #include "treerecon/cloud/normals.h"
 
 #include <algorithm>

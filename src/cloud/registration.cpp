@@ -1,7 +1,9 @@
+#include "debug_optimize.h"  // first: see there
 #include "treerecon/cloud/registration.h"
 
 #include <algorithm>
 #include <array>
+#include <limits>
 #include <cmath>
 #include <numbers>
 #include <numeric>
@@ -194,20 +196,43 @@ IcpResult register_icp(const PointCloud& target, const PointCloud& source, const
   std::vector<Start> starts;
   starts.push_back({Eigen::Isometry3d::Identity(), 0.0, median(nn_distances(pb, coarse_pts, Eigen::Isometry3d::Identity()))});
   if (options.coarse && options.yaw_steps > 0) {
-    Eigen::Vector3d cs = Eigen::Vector3d::Zero(), ct = Eigen::Vector3d::Zero();
-    for (const auto& p : pts) cs += p;
-    cs /= static_cast<double>(pts.size());
-    for (const auto& p : target.positions()) ct += p.cast<double>();
-    ct /= static_cast<double>(target.size());
+    // Two anchors per scan: the centroid, and the centroid of the lowest 10 % of the height
+    // (the trunk base, which both sides of a tree share more closely than the crown).
+    auto anchors = [](const std::vector<Eigen::Vector3d>& p) {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
+      for (const auto& v : p) {
+        c += v;
+        zmin = std::min(zmin, v.z());
+        zmax = std::max(zmax, v.z());
+      }
+      c /= static_cast<double>(p.size());
+      Eigen::Vector3d b = Eigen::Vector3d::Zero();
+      std::size_t nb = 0;
+      for (const auto& v : p) {
+        if (v.z() <= zmin + 0.1 * (zmax - zmin)) {
+          b += v;
+          ++nb;
+        }
+      }
+      b /= static_cast<double>(std::max<std::size_t>(1, nb));
+      return std::array<Eigen::Vector3d, 2>{c, b};
+    };
+    std::vector<Eigen::Vector3d> tp;
+    tp.reserve(target.size());
+    for (const auto& p : target.positions()) tp.push_back(p.cast<double>());
+    const auto as = anchors(pts), at = anchors(tp);
     std::vector<Start> yaws;
-    for (int s = 0; s < options.yaw_steps; ++s) {
-      const double yaw = 2.0 * std::numbers::pi * s / options.yaw_steps;
-      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-      T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-      T.translation() = ct - T.linear() * cs;
-      yaws.push_back({T, yaw * 180.0 / std::numbers::pi, median(nn_distances(pb, coarse_pts, T))});
+    for (std::size_t k = 0; k < 2; ++k) {
+      for (int s = 0; s < options.yaw_steps; ++s) {
+        const double yaw = 2.0 * std::numbers::pi * s / options.yaw_steps;
+        Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+        T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+        T.translation() = at[k] - T.linear() * as[k];
+        yaws.push_back({T, yaw * 180.0 / std::numbers::pi, median(nn_distances(pb, coarse_pts, T))});
+      }
     }
-    std::sort(yaws.begin(), yaws.end(), [](const Start& a, const Start& b) { return a.score < b.score; });
+    std::stable_sort(yaws.begin(), yaws.end(), [](const Start& a, const Start& b) { return a.score < b.score; });
     for (std::size_t i = 0; i < std::min<std::size_t>(4, yaws.size()); ++i) starts.push_back(yaws[i]);
   }
   // Short robust runs from each start; keep the one with the most overlap (then lowest
@@ -217,7 +242,7 @@ IcpResult register_icp(const PointCloud& target, const PointCloud& source, const
   double best_gate = 0;
   for (const auto& s : starts) {
     const double gate0 = options.initial_gate > 0 ? options.initial_gate : std::max(3.0 * s.score, 10.0 * spacing);
-    const IcpRun run = run_icp(pb, trial_pts, s.T, gate0, overlap_d, 15, spacing);
+    const IcpRun run = run_icp(pb, trial_pts, s.T, gate0, overlap_d, 20, spacing);
     const auto d = nn_distances(pb, trial_pts, run.T);
     const double ov = static_cast<double>(std::count_if(d.begin(), d.end(), [&](double x) { return x <= overlap_d; })) /
                       static_cast<double>(d.size());
@@ -234,12 +259,18 @@ IcpResult register_icp(const PointCloud& target, const PointCloud& source, const
   result.transform = fin.T;
   result.converged = fin.converged;
   result.iterations = fin.iterations;
-  // Final metrics over the whole source sample.
+  // Final metrics over the whole source sample. A source point overlaps when a target point
+  // lies within overlap_distance with a normal within 30 degrees of its own (unoriented), so
+  // a different surface merely passing through the target does not count.
+  std::vector<Eigen::Vector3f> moved(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) moved[i] = (fin.T * pts[i]).cast<float>();
+  KdTree source_tree(moved);
+  const std::vector<Eigen::Vector3f> source_normals = pca_normals(source_tree, 16);
   std::vector<double> sq(pts.size(), -1.0);
   tbb::parallel_for(std::size_t{0}, pts.size(), [&](std::size_t i) {
-    const Eigen::Vector3d p = fin.T * pts[i];
-    const auto [j, d2] = tree.nearest(p.cast<float>());
-    if (std::sqrt(static_cast<double>(d2)) <= overlap_d) {
+    const Eigen::Vector3d p = moved[i].cast<double>();
+    const auto [j, d2] = tree.nearest(moved[i]);
+    if (std::sqrt(static_cast<double>(d2)) <= overlap_d && std::abs(source_normals[i].dot(normals[j])) >= 0.866f) {
       const double r = normals[j].cast<double>().dot(p - tree.points()[j].cast<double>());
       sq[i] = r * r;
     }

@@ -23,8 +23,8 @@ struct CleanOptions {
   bool radius_outlier = false;
   std::optional<double> radius;
   std::optional<std::size_t> radius_min_neighbours;
-  // Components (link 4 x spacing) smaller than this are dropped; unset = max(10, 0.1 % of
-  // the largest component); 0 disables.
+  // Grid components (cell = cluster_link, default 6 x spacing) smaller than this are dropped;
+  // unset = max(10, 0.01 % of the largest component); 0 disables.
   std::optional<std::size_t> min_cluster;
   std::optional<double> cluster_link;
   bool ground = true;  // ground "auto": removed only if a ground plane is detected

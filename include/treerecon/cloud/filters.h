@@ -45,17 +45,27 @@ struct ClusterStats {
   std::size_t clusters = 0;         // components among the kept points
   std::size_t removed_clusters = 0;
   std::size_t largest = 0;          // points in the largest component
+  std::size_t min_size = 0;         // the size limit applied
 };
 
-// Euclidean clustering (Rusu 2009, PhD thesis, sec. 6.2; PCL EuclideanClusterExtraction):
-// connected components of the graph linking kept points closer than link_distance. Points in
-// components with fewer than min_size points are marked false. Union-find; neighbour queries
-// run in parallel blocks, so memory stays O(n). The result does not depend on thread count.
-ClusterStats small_cluster_mask(const KdTree& tree, double link_distance, std::size_t min_size,
-                                std::vector<bool>& keep);
+// Connected components on a voxel grid of cell size `cell`: occupied cells that touch (26-
+// neighbourhood) are one component. Points closer than `cell` are always in the same
+// component; points farther than 2 sqrt(3) cell apart are linked only through others. An
+// O(n log n) stand-in for Euclidean clustering (Rusu 2009, PhD thesis, sec. 6.2; PCL
+// EuclideanClusterExtraction), which needs a radius search per point (~200 neighbours at a
+// link of 8 spacings: 5-10x slower on 800 k points). Label per point (-1 where keep is false),
+// labels 0.. in order of each component's first cell; deterministic.
+std::vector<std::int32_t> grid_cluster_labels(const std::vector<Eigen::Vector3f>& points, double cell,
+                                              const std::vector<bool>& keep);
 
-// Connected-component label per point (-1 where keep is false), labels 0.. in order of each
-// component's first point. Used by small_cluster_mask; exposed for analysis and tests.
+// Exact Euclidean clustering: components of the graph linking kept points closer than
+// link_distance (union-find over radius searches in parallel blocks). Same label order rule.
 std::vector<std::int32_t> cluster_labels(const KdTree& tree, double link_distance, const std::vector<bool>& keep);
+
+// Marks false the points of grid components (grid_cluster_labels, cell size `cell`) smaller
+// than max(min_size, min_fraction_of_largest x the largest component); the largest
+// component always stays.
+ClusterStats small_cluster_mask(const std::vector<Eigen::Vector3f>& points, double cell, std::size_t min_size,
+                                std::vector<bool>& keep, double min_fraction_of_largest = 0.0);
 
 }  // namespace treerecon
