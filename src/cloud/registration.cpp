@@ -240,7 +240,11 @@ IcpResult register_icp(const PointCloud& target, const PointCloud& source, const
   double best_overlap = -1, best_med = 0;
   Eigen::Isometry3d best_T = Eigen::Isometry3d::Identity();
   double best_gate = 0;
-  for (const auto& s : starts) {
+  for (std::size_t si = 0; si < starts.size(); ++si) {
+    const Start& s = starts[si];
+    // The scans' own frames are tried first; when they already agree (median distance
+    // within the overlap distance before any ICP) the rotation search is skipped.
+    if (si > 0 && starts[0].score <= overlap_d) break;
     const double gate0 = options.initial_gate > 0 ? options.initial_gate : std::max(3.0 * s.score, 10.0 * spacing);
     const IcpRun run = run_icp(pb, trial_pts, s.T, gate0, overlap_d, 20, spacing);
     const auto d = nn_distances(pb, trial_pts, run.T);
