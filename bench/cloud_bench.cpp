@@ -84,7 +84,7 @@ void sor_voxel(benchmark::State& state, const PointCloud& cloud) {
 }
 
 void BM_SorVoxelSynthetic(benchmark::State& state) { sor_voxel(state, tree_cloud(static_cast<std::size_t>(state.range(0)))); }
-BENCHMARK(BM_SorVoxelSynthetic)->Arg(10000)->Arg(100000)->Arg(800000)->Arg(1000000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SorVoxelSynthetic)->Arg(10000)->Arg(100000)->Arg(800000)->Arg(1000000)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 void BM_SorVoxelRealDuplicated(benchmark::State& state) {
   const PointCloud* c = real_cloud(static_cast<std::size_t>(state.range(0)));
@@ -94,7 +94,7 @@ void BM_SorVoxelRealDuplicated(benchmark::State& state) {
   }
   sor_voxel(state, *c);
 }
-BENCHMARK(BM_SorVoxelRealDuplicated)->Arg(800000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SorVoxelRealDuplicated)->Arg(800000)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 // Stages one by one on 800 k points.
 void BM_Stage(benchmark::State& state) {
@@ -120,7 +120,7 @@ void BM_Stage(benchmark::State& state) {
   static const char* names[] = {"index", "sor_k16", "radius_4s_min4", "clusters_grid_6s", "voxel_2s", "voxel_size_search"};
   state.SetLabel(names[state.range(0)]);
 }
-BENCHMARK(BM_Stage)->DenseRange(0, 5)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Stage)->DenseRange(0, 5)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 // The whole `clean` pipeline with defaults (no I/O).
 void BM_CleanDefaults(benchmark::State& state) {
@@ -133,7 +133,7 @@ void BM_CleanDefaults(benchmark::State& state) {
   }
   state.counters["points_out"] = static_cast<double>(out);
 }
-BENCHMARK(BM_CleanDefaults)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CleanDefaults)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 // ICP of two 100 k-point halves of one tree (5 deg yaw, 1 deg tilt, 10 cm shift).
 void BM_Icp(benchmark::State& state) {
@@ -170,7 +170,7 @@ void BM_Icp(benchmark::State& state) {
   state.counters["err_deg"] = Eigen::AngleAxisd(err.linear()).angle() * 57.29578;
   state.counters["converged"] = r.converged;
 }
-BENCHMARK(BM_Icp)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Icp)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 // All-points 16-NN: leaf order (for_each_knn) vs input order, on a shuffled cloud.
 void BM_KnnOrder(benchmark::State& state) {
@@ -197,6 +197,6 @@ void BM_KnnOrder(benchmark::State& state) {
   }
   state.SetLabel(state.range(0) == 0 ? "leaf order" : "input order (shuffled)");
 }
-BENCHMARK(BM_KnnOrder)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_KnnOrder)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 }  // namespace

@@ -47,8 +47,8 @@ class KdTree {
   // For every indexed point i, calls visit(i, indices, sq_dists, count) with its k nearest
   // *other* points (the point itself is left out, duplicates of it are kept), nearest first.
   // Runs in parallel: visit must only write to per-point slots. Queries are issued in the
-  // tree's leaf order, so consecutive queries touch the same memory (measured ~1.5x faster
-  // than input order on shuffled clouds).
+  // tree's leaf order, so consecutive queries touch the same memory (measured 3.4x less CPU
+  // than input order on a shuffled 800 k-point cloud: bench/results/clean.md).
   using KnnVisitor = std::function<void(std::uint32_t i, const std::uint32_t* indices,
                                         const float* sq_dists, std::size_t count)>;
   void for_each_knn(std::size_t k, const KnnVisitor& visit) const;
