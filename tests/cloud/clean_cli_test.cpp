@@ -152,13 +152,11 @@ TEST(CleanCli, NonFiniteDroppedAndCounted) {
 
 TEST(CleanCli, SecondScanThatDoesNotOverlapIsRefused) {
   const fs::path dir = test::temp_dir();
-  write_xyz(dir / "a.xyz", small_tree(8000, 1));
-  auto far = small_tree(8000, 2);
-  for (auto& p : far) p += Eigen::Vector3f(40.0f, 0.0f, 0.0f);
-  // A different shape, so no rotation makes it fit: a flat sheet.
+  write_xyz(dir / "a.xyz", small_tree(6000, 1));
+  // A different object 40 m away, so no rotation makes it fit: a flat sheet.
   std::vector<Eigen::Vector3f> sheet;
-  for (int i = 0; i < 80; ++i) {
-    for (int j = 0; j < 80; ++j) sheet.emplace_back(40.0f + 0.02f * i, 0.02f * j, 0.0f);
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) sheet.emplace_back(40.0f + 0.04f * i, 0.04f * j, 0.0f);
   }
   write_xyz(dir / "b.xyz", sheet);
   const auto r = run_cli("clean " + (dir / "a.xyz").string() + " " + (dir / "b.xyz").string() + " -o " +

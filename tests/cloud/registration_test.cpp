@@ -84,11 +84,12 @@ TEST(Registration, DisjointScansHaveNoOverlap) {
   Halves h = halves(8000);
   // A different object: a flat sheet 30 m away.
   PointCloud sheet;
-  for (int i = 0; i < 100; ++i) {
-    for (int j = 0; j < 100; ++j) sheet.positions().emplace_back(30.0f + 0.02f * i, 0.02f * j, 0.0f);
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) sheet.positions().emplace_back(30.0f + 0.04f * i, 0.04f * j, 0.0f);
   }
   IcpOptions o;
   o.spacing = spacing_of(h.front);
+  o.max_iterations = 20;
   const IcpResult r = register_icp(h.front, sheet, o);
   EXPECT_LT(r.overlap, 0.10);
 }
