@@ -59,7 +59,8 @@ double filter_outliers(CleanInput& in, const CleanOptions& o, std::size_t k, dou
     auto s = report.stage("index");
     tree.build(in.cloud.positions());
   }
-  const double spacing = check_scan(in, k, tree);
+  // Without SOR only the spacing estimate needs neighbours.
+  const double spacing = check_scan(in, o.sor ? k : 2, tree);
   report.set(prefix + "parameters/spacing", spacing);
   std::vector<bool> keep(in.cloud.size(), true);
   if (o.sor) {

@@ -177,5 +177,33 @@ TEST(Filters, SmallClustersDropped) {
   for (std::size_t i = 0; i < n; ++i) ASSERT_TRUE(keep[i]) << i;
 }
 
+TEST(Filters, ExactEuclideanClusters) {
+  // Five clumps of 6 points 1 cm apart, 2 m from each other; the first point of clump 1
+  // masked out.
+  std::vector<Eigen::Vector3f> pts;
+  for (int k = 0; k < 5; ++k) {
+    for (int j = 0; j < 6; ++j) pts.emplace_back(2.0f * static_cast<float>(k), 0.01f * static_cast<float>(j), 0.0f);
+  }
+  KdTree tree(pts);
+  std::vector<bool> keep(pts.size(), true);
+  keep[6] = false;
+  const auto labels = cluster_labels(tree, 0.015, keep);
+  const auto grid = grid_cluster_labels(pts, 0.015, keep);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const std::int32_t want = i == 6 ? -1 : static_cast<std::int32_t>(i / 6);
+    EXPECT_EQ(labels[i], want) << i;
+    EXPECT_EQ(grid[i], want) << i;
+  }
+  // A 2 cm gap: the exact 1.5 cm graph splits there; the grid (cells of 1.5 cm, which link
+  // up to 2 sqrt(3) cells) does not.
+  keep[6] = true;
+  keep[7] = false;
+  const auto split = cluster_labels(tree, 0.015, keep);
+  EXPECT_NE(split[6], split[8]);
+  EXPECT_EQ(split[8], split[11]);
+  const auto coarse = grid_cluster_labels(pts, 0.015, keep);
+  EXPECT_EQ(coarse[6], coarse[8]);
+}
+
 }  // namespace
 }  // namespace treerecon

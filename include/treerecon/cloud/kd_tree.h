@@ -47,7 +47,7 @@ class KdTree {
   // For every indexed point i, calls visit(i, indices, sq_dists, count) with its k nearest
   // *other* points (the point itself is left out, duplicates of it are kept), nearest first.
   // Runs in parallel: visit must only write to per-point slots. Queries are issued in the
-  // tree's leaf order, so consecutive queries touch the same memory (measured 3.4x less CPU
+  // tree's leaf order, so consecutive queries touch the same memory (measured 3.8x less CPU
   // than input order on a shuffled 800 k-point cloud: bench/results/clean.md).
   using KnnVisitor = std::function<void(std::uint32_t i, const std::uint32_t* indices,
                                         const float* sq_dists, std::size_t count)>;
