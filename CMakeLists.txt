@@ -39,6 +39,7 @@ treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
 treerecon_module(mesh DEPS treerecon::core TBB::tbb)
 treerecon_module(image DEPS treerecon::core treerecon_opencv)
 treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)
+treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
 
 add_subdirectory(apps/treerecon)
 

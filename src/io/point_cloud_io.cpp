@@ -1,5 +1,6 @@
 // read_point_cloud / write_point_cloud: choose the format by extension.
 #include "treerecon/io/point_cloud_io.h"
+#include "treerecon/io/las_writer.h"
 
 #include <cmath>
 
@@ -55,8 +56,9 @@ void write_point_cloud(const std::string& path, const PointCloud& cloud) {
   const std::string ext = file_extension(path);
   if (ext == "ply") return io::write_ply_point_cloud(path, cloud);
   if (ext == "xyz" || ext == "txt" || ext == "asc" || ext == "csv") return io::write_xyz_point_cloud(path, cloud);
+  if (ext == "las") return write_las_point_cloud(path, cloud);
   throw InputError(path, (ext.empty() ? std::string("no file extension") : "cannot write point clouds as '." + ext + "'") +
-                             " (supported: .ply .xyz .txt .asc .csv)");
+                             " (supported: .ply .xyz .txt .asc .csv .las)");
 }
 
 }  // namespace treerecon
