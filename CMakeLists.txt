@@ -30,6 +30,9 @@ find_package(Threads REQUIRED)
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
 treerecon_module(mesh DEPS treerecon::core)
+treerecon_module(growth DEPS treerecon::core)
+include(GrowthPresets)
+treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 
 add_subdirectory(apps/treerecon)
 

@@ -1,0 +1,456 @@
+#include "treerecon/growth/growth.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+#include "treerecon/core/error.h"
+#include "treerecon/core/random.h"
+#include "treerecon/growth/preview.h"
+
+namespace treerecon {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+const Eigen::Vector3d kUp(0, 1, 0);
+
+std::string metres(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v << " m";
+  return s.str();
+}
+
+Eigen::Vector3d any_perpendicular(const Eigen::Vector3d& v) {
+  const Eigen::Vector3d a = std::abs(v.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ();
+  return v.cross(a).normalized();
+}
+
+Eigen::Vector3d rotate(const Eigen::Vector3d& v, const Eigen::Vector3d& axis, double angle) {
+  return Eigen::AngleAxisd(angle, axis) * v;
+}
+
+// A random deviation of `dir` by a normal angle (sd in degrees) about a random perpendicular axis.
+Eigen::Vector3d perturb(const Eigen::Vector3d& dir, double sd_deg, Rng& rng) {
+  if (sd_deg <= 0) return dir;
+  const double spin = rng.uniform(0.0, 2.0 * std::numbers::pi);
+  const double angle = rng.normal(0.0, sd_deg) * kDeg;
+  const Eigen::Vector3d axis = rotate(any_perpendicular(dir), dir, spin);
+  return rotate(dir, axis, angle).normalized();
+}
+
+// Central-difference gradient of the SDF (unit length where defined).
+Eigen::Vector3d sdf_gradient(const GrowthVolume& v, const Eigen::Vector3d& p, double h) {
+  Eigen::Vector3d g;
+  for (int k = 0; k < 3; ++k) {
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    e[k] = h;
+    g[k] = v.distance(p + e) - v.distance(p - e);
+  }
+  const double n = g.norm();
+  return n > 1e-12 ? Eigen::Vector3d(g / n) : Eigen::Vector3d::Zero();
+}
+
+struct Node {
+  Eigen::Vector3d pos;
+  int parent;
+};
+
+enum class ShootState : std::uint8_t { Active, Stale, Dead };
+
+struct Shoot {
+  int level = 0;
+  int tip = 0;            // node at the apex
+  int length = 0;         // internodes grown
+  Eigen::Vector3d heading = kUp;
+  double carry = 0.0;     // fractional growth carried to the next cycle
+  double roll = 0.0;      // phyllotaxis angle of the last bud ring (radians)
+  ShootState state = ShootState::Active;
+};
+
+struct Bud {
+  int node;
+  int shoot;              // shoot the bud sits on (whose apex dominates it)
+  int index;              // shoot length when the bud was made
+  Eigen::Vector3d dir;
+  int age = 0;
+};
+
+class Simulation {
+ public:
+  Simulation(const GrowthVolume& v, const GrowthParameters& p, std::uint64_t seed)
+      : vol_(v), p_(p), rng_(seed) {
+    scale_ = v.height / 10.0;
+    base_length_ = p.internode_length * scale_;
+    centre_ = v.bounds.center();
+    prune_height_ = p.low_branch_pruning * v.height;
+    nodes_.reserve(static_cast<std::size_t>(std::min(p.max_internodes, 200000)) + 1);
+    nodes_.push_back({Eigen::Vector3d::Zero(), -1});
+    init_grid();
+    Shoot trunk;
+    trunk.tip = 0;
+    trunk.roll = rng_.uniform(0.0, 2.0 * std::numbers::pi);
+    shoots_.push_back(trunk);
+  }
+
+  void run(Progress& progress) {
+    progress.begin("growth: cycles", static_cast<std::size_t>(p_.cycles));
+    for (int t = 0; t < p_.cycles; ++t) {
+      stats_.cycles = t + 1;
+      process_buds(t);
+      const bool grew = grow_shoots(t);
+      progress.update(static_cast<std::size_t>(t + 1));
+      if (stats_.internode_cap_reached) break;
+      if (static_cast<int>(nodes_.size()) - 1 >= p_.max_internodes) {
+        // Checked between cycles, so the cap never cuts a cycle short on one side of the crown.
+        stats_.internode_cap_reached = true;
+        break;
+      }
+      if (!grew && buds_.empty()) break;
+    }
+    progress.end();
+    stats_.shoots = static_cast<int>(shoots_.size());
+    stats_.internode_length = base_length_;
+  }
+
+  const std::vector<Node>& nodes() const { return nodes_; }
+  const std::vector<int>& stale_nodes() const { return stale_nodes_; }
+  GrowthStats& stats() { return stats_; }
+
+ private:
+  bool inside(const Eigen::Vector3d& q) const { return q.y() <= vol_.height && vol_.distance(q) <= 0.0; }
+
+  // Space competition (the light-free stand-in for Stava's shadow/light exposure): a coarse
+  // grid of cells two internodes wide; a cell holds at most `crowding` nodes, and a bud whose
+  // next node falls in a full cell dies (shaded out). This is what ends growth in the interior
+  // while buds at the boundary go stale.
+  void init_grid() {
+    cell_ = 2.0 * base_length_;
+    const Eigen::Vector3d ext = vol_.bounds.sizes();
+    while ((ext / cell_).maxCoeff() > 256.0) cell_ *= 1.25;
+    lo_ = vol_.bounds.min();
+    for (int k = 0; k < 3; ++k) dims_[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / cell_)) + 1);
+    grid_.assign(static_cast<std::size_t>(dims_[0]) * static_cast<std::size_t>(dims_[1]) * static_cast<std::size_t>(dims_[2]), 0);
+  }
+  std::uint16_t* cell(const Eigen::Vector3d& q) {
+    std::size_t idx = 0;
+    for (int k = 2; k >= 0; --k) {
+      const int c = std::clamp(static_cast<int>(std::floor((q[k] - lo_[k]) / cell_)), 0, dims_[k] - 1);
+      idx = idx * static_cast<std::size_t>(dims_[k]) + static_cast<std::size_t>(c);
+    }
+    return &grid_[idx];
+  }
+
+  // Vigour of a shoot from apical control (Stava et al.): each branching level divides the
+  // growth rate by that level's control AC(k, t) = base * age_factor^t * level_factor^k.
+  double vigour(int level, int t) const {
+    double v = 1.0;
+    const double age = std::pow(p_.apical_control_age_factor, t);
+    for (int k = 0; k < level; ++k) {
+      v /= p_.apical_control_base * age * std::pow(p_.apical_control_level_factor, k);
+    }
+    return std::clamp(v, 0.02, 5.0);
+  }
+
+  // Direction of the light: up and out of the crown (light-free stand-in for Stava's light).
+  Eigen::Vector3d light_dir(const Eigen::Vector3d& q) const {
+    Eigen::Vector3d out = q - centre_;
+    out.y() = 0;
+    const double n = out.norm();
+    Eigen::Vector3d l = kUp;
+    if (n > 1e-9) l += 0.8 * out / n;
+    return l.normalized();
+  }
+
+  void process_buds(int t) {
+    std::size_t keep = 0;
+    for (std::size_t i = 0; i < buds_.size(); ++i) {
+      Bud b = buds_[i];
+      b.age += 1;
+      const Node& at = nodes_[static_cast<std::size_t>(b.node)];
+      if (b.age > p_.max_bud_age || at.pos.y() < prune_height_ || rng_.uniform() < p_.lateral_bud_kill_probability) {
+        ++stats_.dead_buds;
+        continue;
+      }
+      const Shoot& owner = shoots_[static_cast<std::size_t>(b.shoot)];
+      // Apical dominance: inhibition by the live apex falls with distance and bud age.
+      double inhibition = 0.0;
+      if (owner.state == ShootState::Active) {
+        const int d = owner.length - b.index;
+        inhibition = p_.apical_dominance_base * std::pow(p_.apical_dominance_distance_factor, d) *
+                     std::pow(p_.apical_dominance_age_factor, b.age);
+      }
+      const double sprout = std::clamp(1.0 - inhibition, 0.0, 1.0);
+      if (rng_.uniform() < sprout) {
+        Shoot s;
+        s.level = owner.level + 1;
+        s.tip = b.node;
+        s.heading = b.dir;
+        s.roll = rng_.uniform(0.0, 2.0 * std::numbers::pi);
+        shoots_.push_back(s);
+        continue;
+      }
+      buds_[keep++] = b;
+    }
+    buds_.resize(keep);
+    (void)t;
+  }
+
+  void add_lateral_buds(Shoot& s, int node, int shoot_index) {
+    s.roll += rng_.normal(p_.roll_angle_mean, p_.roll_angle_variance) * kDeg;
+    const int n = p_.lateral_buds;
+    const Eigen::Vector3d ref = any_perpendicular(s.heading);
+    for (int j = 0; j < n; ++j) {
+      const double phi = s.roll + j * 2.0 * std::numbers::pi / n;
+      const double angle =
+          std::clamp(std::abs(rng_.normal(p_.branching_angle_mean, p_.branching_angle_variance)), 0.0, 180.0);
+      const Eigen::Vector3d axis = rotate(ref, s.heading, phi);
+      buds_.push_back({node, shoot_index, s.length, rotate(s.heading, axis, angle * kDeg).normalized(), 0});
+    }
+  }
+
+  bool grow_shoots(int t) {
+    bool grew = false;
+    const double length = base_length_ * std::pow(p_.internode_length_age_factor, t);
+    const std::size_t count = shoots_.size();
+    for (std::size_t si = 0; si < count; ++si) {
+      Shoot& s = shoots_[si];
+      if (s.state != ShootState::Active) continue;
+      if (rng_.uniform() < p_.apical_bud_kill_probability) {
+        s.state = ShootState::Dead;
+        ++stats_.dead_buds;
+        continue;
+      }
+      const double want = p_.growth_rate * vigour(s.level, t) + s.carry;
+      const int n = std::min(static_cast<int>(std::floor(want)), 32);
+      s.carry = want - std::floor(want);
+      for (int k = 0; k < n; ++k) {
+        if (static_cast<int>(nodes_.size()) - 1 >= 2 * p_.max_internodes) {
+          stats_.internode_cap_reached = true;  // hard stop: a cycle may overshoot the cap at most 2x
+          return grew;
+        }
+        const Eigen::Vector3d from = nodes_[static_cast<std::size_t>(s.tip)].pos;
+        Eigen::Vector3d d = perturb(s.heading, p_.apical_angle_variance, rng_);
+        d = (d + p_.phototropism * light_dir(from) + p_.gravitropism * kUp).normalized();
+        if (!d.allFinite()) d = s.heading;
+        Eigen::Vector3d q = from + d * length;
+        if (!inside(q) && s.level == 0) {
+          // The stem must find its way up a thin trunk zone: slide along the boundary (drop the
+          // outward component of the heading) before giving up.
+          const Eigen::Vector3d g = sdf_gradient(vol_, q, 0.25 * length);
+          Eigen::Vector3d slid = d - std::max(0.0, d.dot(g)) * g;
+          if (slid.norm() > 1e-6) {
+            slid = (slid.normalized() + 0.5 * kUp).normalized();
+            const Eigen::Vector3d q2 = from + slid * length;
+            if (inside(q2)) {
+              d = slid;
+              q = q2;
+            }
+          }
+        }
+        std::uint16_t* occupancy = nullptr;
+        if (inside(q)) {
+          occupancy = cell(q);
+          if (*occupancy >= p_.crowding) {
+            s.state = ShootState::Dead;  // shaded out by its neighbours
+            ++stats_.crowded_buds;
+            break;
+          }
+        }
+        if (!inside(q)) {
+          // The method's core rule: a bud whose next internode leaves the volume goes stale.
+          s.state = ShootState::Stale;
+          ++stats_.stale_buds;
+          stale_nodes_.push_back(s.tip);
+          break;
+        }
+        const int id = static_cast<int>(nodes_.size());
+        *occupancy += 1;
+        nodes_.push_back({q, s.tip});
+        s.tip = id;
+        s.heading = d;
+        s.length += 1;
+        grew = true;
+        add_lateral_buds(s, id, static_cast<int>(si));
+      }
+    }
+    return grew;
+  }
+
+  const GrowthVolume& vol_;
+  const GrowthParameters& p_;
+  Rng rng_;
+  double scale_ = 1.0;
+  double base_length_ = 0.3;
+  double prune_height_ = 0.0;
+  Eigen::Vector3d centre_;
+  std::vector<Node> nodes_;
+  std::vector<Shoot> shoots_;
+  std::vector<Bud> buds_;
+  std::vector<int> stale_nodes_;
+  GrowthStats stats_;
+  double cell_ = 1.0;
+  Eigen::Vector3d lo_ = Eigen::Vector3d::Zero();
+  std::array<int, 3> dims_{1, 1, 1};
+  std::vector<std::uint16_t> grid_;
+};
+
+// Bends each lateral axis down by its weight (Stava et al.'s gravity bending): the moment of
+// the wood it carries (length * r^2 * lever arm) over its stiffness (r^4 of its base, as for a
+// beam), rotating its whole subtree about its junction. A rotation that would move any node
+// out of the volume is halved, then skipped, so containment still holds.
+int bend_by_gravity(Skeleton& sk, const GrowthVolume& vol, double strength) {
+  if (strength <= 0 || sk.size() < 3) return 0;
+  const std::vector<int> pre = sk.preorder();
+  const std::size_t n = sk.size();
+  std::vector<int> pos(n), size(n, 1);
+  for (std::size_t k = 0; k < pre.size(); ++k) pos[static_cast<std::size_t>(pre[k])] = static_cast<int>(k);
+  for (auto it = pre.rbegin(); it != pre.rend(); ++it) {
+    const int p = sk.node(*it).parent;
+    if (p >= 0) size[static_cast<std::size_t>(p)] += size[static_cast<std::size_t>(*it)];
+  }
+  constexpr double kStiffness = 2e-3;  // calibrated: strength 1 droops a long thin limb by ~45 deg
+  int bent = 0;
+  std::vector<Eigen::Vector3d> moved;
+  for (const Branch& axis : sk.axes()) {
+    if (axis.order < 1 || axis.nodes.size() < 2) continue;
+    const int pivot_id = axis.nodes[0];
+    const int first = axis.nodes[1];
+    const Eigen::Vector3d pivot = sk.node(pivot_id).position;
+    const int begin = pos[static_cast<std::size_t>(first)];
+    const int end = begin + size[static_cast<std::size_t>(first)];
+    double moment = 0;
+    for (int k = begin; k < end; ++k) {
+      const auto& nd = sk.node(pre[static_cast<std::size_t>(k)]);
+      const Eigen::Vector3d& a = sk.node(nd.parent).position;
+      const Eigen::Vector3d mid = 0.5 * (a + nd.position) - pivot;
+      moment += (nd.position - a).norm() * nd.radius * nd.radius * std::hypot(mid.x(), mid.z());
+    }
+    const double r0 = sk.node(first).radius;
+    if (r0 <= 0) continue;
+    const Eigen::Vector3d chord = sk.node(axis.nodes.back()).position - pivot;
+    const Eigen::Vector3d horiz(chord.x(), 0, chord.z());
+    if (horiz.norm() < 1e-9 || chord.norm() < 1e-9) continue;
+    // Never past hanging straight down.
+    const double from_down = std::acos(std::clamp(-chord.y() / chord.norm(), -1.0, 1.0));
+    double theta = std::min({strength * kStiffness * moment / std::pow(r0, 4), 0.8 * from_down, 1.0});
+    if (theta < 1e-4) continue;
+    const Eigen::Vector3d rot_axis = kUp.cross(horiz).normalized();
+    for (int attempt = 0; attempt < 3; ++attempt, theta *= 0.5) {
+      const Eigen::Matrix3d r = Eigen::AngleAxisd(theta, rot_axis).toRotationMatrix();
+      moved.clear();
+      bool ok = true;
+      for (int k = begin; k < end && ok; ++k) {
+        const Eigen::Vector3d q = pivot + r * (sk.node(pre[static_cast<std::size_t>(k)]).position - pivot);
+        ok = q.y() <= vol.height && vol.distance(q) <= 0.0;
+        moved.push_back(q);
+      }
+      if (!ok) continue;
+      for (int k = begin; k < end; ++k) {
+        sk.node(pre[static_cast<std::size_t>(k)]).position = moved[static_cast<std::size_t>(k - begin)];
+      }
+      ++bent;
+      break;
+    }
+  }
+  return bent;
+}
+
+}  // namespace
+
+void check_growth_volume(const GrowthVolume& volume) {
+  if (!volume.distance) throw InputError("volume", "no distance function");
+  if (!std::isfinite(volume.height) || volume.height < 0.1) {
+    throw InputError("volume", "volume too small to grow in: crown height " + metres(volume.height) +
+                                   " (needs at least 0.1 m)");
+  }
+  if (volume.bounds.isEmpty()) throw InputError("volume", "volume too small to grow in: empty bounds");
+  const Eigen::Vector3d ext = volume.bounds.sizes();
+  const double width = std::min(ext.x(), ext.z());
+  if (!std::isfinite(width) || width < 0.05) {
+    throw InputError("volume", "volume too thin to grow in: crown width " + metres(width) +
+                                   " (needs at least 0.05 m)");
+  }
+}
+
+void assign_pipe_radii(Skeleton& sk, double exponent, double root_radius, double tip_radius) {
+  if (sk.empty()) return;
+  const std::vector<int> pre = sk.preorder();
+  std::vector<double> area(sk.size(), 0.0);  // r^n
+  for (auto it = pre.rbegin(); it != pre.rend(); ++it) {
+    const auto& nd = sk.node(*it);
+    double a = 0;
+    for (int c : nd.children) a += area[static_cast<std::size_t>(c)];
+    area[static_cast<std::size_t>(*it)] = nd.children.empty() ? 1.0 : a;
+  }
+  const double root_r = std::pow(area[static_cast<std::size_t>(sk.root())], 1.0 / exponent);
+  const double k = root_radius > 0 ? root_radius / root_r : tip_radius;
+  for (int id : pre) sk.node(id).radius = k * std::pow(area[static_cast<std::size_t>(id)], 1.0 / exponent);
+}
+
+GrowthResult grow_skeleton(const GrowthVolume& volume, const GrowthParameters& params, std::uint64_t seed,
+                           Progress& progress) {
+  check_growth_volume(volume);
+  validate_parameters(params, "parameters");
+  Simulation sim(volume, params, seed);
+  sim.run(progress);
+  GrowthResult out;
+  out.stats = sim.stats();
+  const auto& nodes = sim.nodes();
+  if (nodes.size() < 4) {
+    throw InputError("volume", "volume too thin to grow in: only " + std::to_string(nodes.size() - 1) +
+                                   " internodes of " + metres(out.stats.internode_length) +
+                                   " fit (is the root at the bottom of the volume?)");
+  }
+  out.skeleton.set_up(UpAxis::Y);
+  for (const Node& nd : nodes) out.skeleton.add_node(nd.pos, 0.0, nd.parent);
+  out.stats.internodes = static_cast<int>(nodes.size()) - 1;
+  assign_pipe_radii(out.skeleton, params.pipe_exponent, volume.trunk_radius, params.tip_radius);
+  out.stats.bent_branches = bend_by_gravity(out.skeleton, volume, params.gravity_bending);
+  out.stale_nodes = sim.stale_nodes();
+  return out;
+}
+
+CrownFill crown_fill(const GrowthVolume& volume, const Skeleton& skeleton, const Mesh& foliage, int max_side) {
+  CrownFill f;
+  const Aabb3d& b = volume.bounds;
+  ViewBox box{b.min().x(), b.max().x(), b.min().y(), std::max(b.max().y(), volume.height)};
+  const double w = box.x_max - box.x_min, h = box.y_max - box.y_min;
+  if (w <= 0 || h <= 0) return f;
+  f.width = std::max(8, static_cast<int>(std::lround(max_side * std::min(1.0, w / h))));
+  f.height = std::max(8, static_cast<int>(std::lround(max_side * std::min(1.0, h / w))));
+  const auto vol = volume_front_silhouette(volume.distance, b, box, f.width, f.height);
+  auto tree = rasterize_front_silhouette(foliage, box, f.width, f.height);
+  rasterize_skeleton_front_silhouette(skeleton, box, f.width, f.height, tree);
+  std::size_t inter = 0, uni = 0, nv = 0;
+  for (std::size_t i = 0; i < vol.size(); ++i) {
+    inter += (vol[i] && tree[i]) ? 1 : 0;
+    uni += (vol[i] || tree[i]) ? 1 : 0;
+    nv += vol[i] ? 1 : 0;
+  }
+  f.covered_fraction = nv ? static_cast<double>(inter) / static_cast<double>(nv) : 0.0;
+  f.iou = uni ? static_cast<double>(inter) / static_cast<double>(uni) : 0.0;
+  return f;
+}
+
+GrownTree grow_tree(const GrowthVolume& volume, const GrowthParameters& params, const FoliageOptions& foliage,
+                    Season season, std::uint64_t seed, Progress& progress) {
+  GrowthResult g = grow_skeleton(volume, params, seed, progress);
+  GrownTree t;
+  t.stats = g.stats;
+  t.stale_nodes = std::move(g.stale_nodes);
+  t.skeleton = std::move(g.skeleton);
+  // Foliage draws from its own stream so changing leaf options never changes the branches.
+  Rng leaf_rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  progress.begin("growth: leaves");
+  t.foliage = make_foliage(t.skeleton, foliage, season, leaf_rng);
+  progress.end();
+  t.leaf_cards = static_cast<int>(t.foliage.triangle_count() / 2);
+  t.fill = crown_fill(volume, t.skeleton, t.foliage);
+  return t;
+}
+
+}  // namespace treerecon

@@ -1,0 +1,293 @@
+#include "treerecon/growth/preview.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "growth/png.h"
+#include "treerecon/core/error.h"
+#include "treerecon/core/file.h"
+
+namespace treerecon {
+
+namespace {
+
+// Alpha of a material's texture at uv (nearest texel); 255 without a texture.
+struct AlphaTexture {
+  detail::Image image;
+  bool test = false;
+  std::uint8_t cutoff = 128;
+  std::uint8_t alpha(float u, float v) const {
+    if (image.width == 0) return 255;
+    const int x = std::clamp(static_cast<int>(u * static_cast<float>(image.width)), 0, image.width - 1);
+    const int y = std::clamp(static_cast<int>(v * static_cast<float>(image.height)), 0, image.height - 1);
+    return image.rgba[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4 + 3];
+  }
+  const std::uint8_t* texel(float u, float v) const {
+    const int x = std::clamp(static_cast<int>(u * static_cast<float>(image.width)), 0, image.width - 1);
+    const int y = std::clamp(static_cast<int>(v * static_cast<float>(image.height)), 0, image.height - 1);
+    return &image.rgba[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4];
+  }
+};
+
+std::vector<AlphaTexture> material_textures(const Mesh& mesh) {
+  std::vector<AlphaTexture> t(std::max<std::size_t>(mesh.materials.size(), 1));
+  for (std::size_t i = 0; i < mesh.materials.size(); ++i) {
+    const Material& m = mesh.materials[i];
+    if (!m.base_color_png.empty()) t[i].image = detail::decode_png_rgba(m.base_color_png);
+    t[i].test = m.alpha == Material::Alpha::Mask && t[i].image.width > 0;
+    t[i].cutoff = static_cast<std::uint8_t>(std::clamp(m.alpha_cutoff * 255.0f, 0.0f, 255.0f));
+  }
+  return t;
+}
+
+// Calls fn(x, y, w0, w1, w2) for every pixel whose centre lies in the screen triangle
+// (barycentric weights of a, b, c). Either winding.
+template <class Fn>
+void raster_triangle(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c, int width,
+                     int height, Fn&& fn) {
+  const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+  if (std::abs(area) < 1e-12) return;
+  const int x0 = std::max(0, static_cast<int>(std::floor(std::min({a.x(), b.x(), c.x()}))));
+  const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max({a.x(), b.x(), c.x()}))));
+  const int y0 = std::max(0, static_cast<int>(std::floor(std::min({a.y(), b.y(), c.y()}))));
+  const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max({a.y(), b.y(), c.y()}))));
+  const double inv = 1.0 / area;
+  for (int y = y0; y <= y1; ++y) {
+    for (int x = x0; x <= x1; ++x) {
+      const Eigen::Vector2d p(x + 0.5, y + 0.5);
+      const double w0 = ((b - p).x() * (c - p).y() - (b - p).y() * (c - p).x()) * inv;
+      const double w1 = ((c - p).x() * (a - p).y() - (c - p).y() * (a - p).x()) * inv;
+      const double w2 = 1.0 - w0 - w1;
+      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+      fn(x, y, w0, w1, w2);
+    }
+  }
+}
+
+struct FrontMap {
+  ViewBox box;
+  int width, height;
+  Eigen::Vector2d operator()(const Eigen::Vector3d& p) const {
+    return {(p.x() - box.x_min) / (box.x_max - box.x_min) * width,
+            (box.y_max - p.y()) / (box.y_max - box.y_min) * height};
+  }
+};
+
+void check_size(int width, int height) {
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) {
+    throw InputError("silhouette", "raster size " + std::to_string(width) + "x" + std::to_string(height) +
+                                       " is outside 1..16384");
+  }
+}
+
+double to_srgb(double linear) { return std::pow(std::clamp(linear, 0.0, 1.0), 1.0 / 2.2); }
+
+}  // namespace
+
+std::vector<std::uint8_t> rasterize_front_silhouette(const Mesh& mesh, const ViewBox& box, int width, int height) {
+  check_size(width, height);
+  std::vector<std::uint8_t> mask(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
+  const FrontMap map{box, width, height};
+  const auto tex = material_textures(mesh);
+  const bool has_uv = mesh.uvs.size() == mesh.positions.size();
+  for (const Submesh& g : mesh.groups()) {
+    const AlphaTexture& t = tex[std::min<std::size_t>(g.material, tex.size() - 1)];
+    const bool test = t.test && has_uv;
+    const auto end = static_cast<std::uint32_t>(
+        std::min<std::size_t>(std::size_t{g.first_index} + g.index_count, mesh.indices.size()));
+    for (std::uint32_t k = g.first_index; k + 3 <= end; k += 3) {
+      const std::uint32_t i0 = mesh.indices[k], i1 = mesh.indices[k + 1], i2 = mesh.indices[k + 2];
+      const Eigen::Vector2d a = map(mesh.origin + mesh.positions[i0].cast<double>());
+      const Eigen::Vector2d b = map(mesh.origin + mesh.positions[i1].cast<double>());
+      const Eigen::Vector2d c = map(mesh.origin + mesh.positions[i2].cast<double>());
+      raster_triangle(a, b, c, width, height, [&](int x, int y, double w0, double w1, double w2) {
+        if (test) {
+          const Eigen::Vector2f uv = (mesh.uvs[i0] * static_cast<float>(w0) + mesh.uvs[i1] * static_cast<float>(w1) +
+                                      mesh.uvs[i2] * static_cast<float>(w2));
+          if (t.alpha(uv.x(), uv.y()) < t.cutoff) return;
+        }
+        mask[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = 255;
+      });
+    }
+  }
+  return mask;
+}
+
+void rasterize_skeleton_front_silhouette(const Skeleton& skeleton, const ViewBox& box, int width, int height,
+                                         std::vector<std::uint8_t>& mask) {
+  check_size(width, height);
+  mask.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
+  const FrontMap map{box, width, height};
+  const double px = (box.x_max - box.x_min) / width;  // metres per pixel (x)
+  for (const auto& nd : skeleton.nodes()) {
+    if (nd.parent < 0) continue;
+    const Eigen::Vector2d a = map(skeleton.node(nd.parent).position);
+    const Eigen::Vector2d b = map(nd.position);
+    const double r = nd.radius / px;
+    const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - r)));
+    const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)));
+    const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r)));
+    const Eigen::Vector2d ab = b - a;
+    const double len2 = ab.squaredNorm();
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d p(x + 0.5, y + 0.5);
+        const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+        if ((p - (a + t * ab)).squaredNorm() <= r * r) {
+          mask[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = 255;
+        }
+      }
+    }
+  }
+}
+
+std::vector<std::uint8_t> volume_front_silhouette(const std::function<double(const Eigen::Vector3d&)>& distance,
+                                                  const Aabb3d& bounds, const ViewBox& box, int width, int height) {
+  check_size(width, height);
+  std::vector<std::uint8_t> mask(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
+  if (bounds.isEmpty()) return mask;
+  const double z0 = bounds.min().z(), z1 = bounds.max().z();
+  const double step_min = std::max(1e-4, 1e-3 * bounds.sizes().maxCoeff());
+  for (int y = 0; y < height; ++y) {
+    const double wy = box.y_max - (y + 0.5) * (box.y_max - box.y_min) / height;
+    for (int x = 0; x < width; ++x) {
+      const double wx = box.x_min + (x + 0.5) * (box.x_max - box.x_min) / width;
+      for (double z = z0; z <= z1;) {
+        const double d = distance(Eigen::Vector3d(wx, wy, z));
+        if (d < 0) {
+          mask[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = 255;
+          break;
+        }
+        z += std::max(d, step_min);  // sphere tracing: no surface within d
+      }
+    }
+  }
+  return mask;
+}
+
+double silhouette_iou(const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
+  if (a.size() != b.size()) throw InternalError("silhouette_iou", "masks differ in size");
+  std::size_t inter = 0, uni = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    inter += (a[i] && b[i]) ? 1 : 0;
+    uni += (a[i] || b[i]) ? 1 : 0;
+  }
+  return uni ? static_cast<double>(inter) / static_cast<double>(uni) : 1.0;
+}
+
+std::vector<std::uint8_t> render_preview_rgb(const Mesh& mesh, const PreviewOptions& o) {
+  const int s = std::clamp(o.view_size, 16, 4096);
+  const int w = 2 * s;
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(w) * static_cast<std::size_t>(s) * 3);
+  for (int y = 0; y < s; ++y) {
+    // A faint vertical gradient reads as sky.
+    const double t = static_cast<double>(y) / s;
+    for (int x = 0; x < w; ++x) {
+      for (int k = 0; k < 3; ++k) {
+        rgb[(static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)) * 3 + static_cast<std::size_t>(k)] =
+            static_cast<std::uint8_t>(std::lround(o.background[static_cast<std::size_t>(k)] * (0.92 + 0.08 * t)));
+      }
+    }
+  }
+  if (mesh.positions.empty() || mesh.indices.empty()) return rgb;
+  const auto tex = material_textures(mesh);
+  const bool has_uv = mesh.uvs.size() == mesh.positions.size();
+  const bool has_n = mesh.normals.size() == mesh.positions.size();
+  const bool has_c = mesh.colors.size() == mesh.positions.size();
+  const Eigen::Vector3d sun = Eigen::Vector3d(0.45, 0.8, 0.4).normalized();
+  const Aabb3f bf = mesh.bounds();
+  const Eigen::Vector3d centre = bf.center().cast<double>();
+
+  const double yaw = o.three_quarter_yaw_deg * std::numbers::pi / 180, pitch = o.three_quarter_pitch_deg * std::numbers::pi / 180;
+  const std::array<Eigen::Matrix3d, 2> views{
+      Eigen::Matrix3d::Identity(),
+      (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY())).toRotationMatrix()};
+
+  std::vector<float> depth(static_cast<std::size_t>(s) * static_cast<std::size_t>(s));
+  for (int v = 0; v < 2; ++v) {
+    const Eigen::Matrix3d& r = views[static_cast<std::size_t>(v)];
+    std::vector<Eigen::Vector3d> q(mesh.positions.size());
+    Eigen::AlignedBox2d box;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      q[i] = r * (mesh.positions[i].cast<double>() - centre);
+      box.extend(q[i].head<2>());
+    }
+    const double ext = std::max(box.sizes().maxCoeff(), 1e-9);
+    const double scale = 0.9 * s / ext;
+    const Eigen::Vector2d mid = box.center();
+    std::vector<Eigen::Vector2d> scr(q.size());
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      scr[i] = {s * 0.5 + (q[i].x() - mid.x()) * scale, s * 0.5 - (q[i].y() - mid.y()) * scale};
+    }
+    std::fill(depth.begin(), depth.end(), -std::numeric_limits<float>::infinity());
+    const Eigen::Vector3d view_dir = r.transpose() * Eigen::Vector3d(0, 0, 1);  // toward the camera, world frame
+    for (const Submesh& g : mesh.groups()) {
+      const std::size_t mi = std::min<std::size_t>(g.material, tex.size() - 1);
+      const AlphaTexture& t = tex[mi];
+      std::array<double, 3> base{0.55, 0.5, 0.45};
+      if (mi < mesh.materials.size()) {
+        for (int k = 0; k < 3; ++k) base[static_cast<std::size_t>(k)] = to_srgb(mesh.materials[mi].base_color[static_cast<std::size_t>(k)]);
+      }
+      const std::uint32_t end = std::min<std::uint32_t>(g.first_index + g.index_count, static_cast<std::uint32_t>(mesh.indices.size()));
+      for (std::uint32_t k = g.first_index; k + 3 <= end; k += 3) {
+        const std::uint32_t i0 = mesh.indices[k], i1 = mesh.indices[k + 1], i2 = mesh.indices[k + 2];
+        const Eigen::Vector3d p0 = mesh.positions[i0].cast<double>(), p1 = mesh.positions[i1].cast<double>(),
+                              p2 = mesh.positions[i2].cast<double>();
+        Eigen::Vector3d fn = (p1 - p0).cross(p2 - p0);
+        if (fn.norm() < 1e-20) continue;
+        fn.normalize();
+        raster_triangle(scr[i0], scr[i1], scr[i2], s, s, [&](int x, int y, double w0, double w1, double w2) {
+          const float z = static_cast<float>(w0 * q[i0].z() + w1 * q[i1].z() + w2 * q[i2].z());
+          float& zb = depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(s) + static_cast<std::size_t>(x)];
+          if (z <= zb) return;
+          std::array<double, 3> c = base;
+          if (has_uv && t.image.width > 0) {
+            const Eigen::Vector2f uv = mesh.uvs[i0] * static_cast<float>(w0) + mesh.uvs[i1] * static_cast<float>(w1) +
+                                       mesh.uvs[i2] * static_cast<float>(w2);
+            const std::uint8_t* px = t.texel(uv.x(), uv.y());
+            if (t.test && px[3] < t.cutoff) return;
+            for (int ch = 0; ch < 3; ++ch) c[static_cast<std::size_t>(ch)] *= px[ch] / 255.0;
+          }
+          if (has_c) {
+            for (int ch = 0; ch < 3; ++ch) {
+              c[static_cast<std::size_t>(ch)] *= (w0 * mesh.colors[i0][static_cast<std::size_t>(ch)] + w1 * mesh.colors[i1][static_cast<std::size_t>(ch)] +
+                                                  w2 * mesh.colors[i2][static_cast<std::size_t>(ch)]) / 255.0;
+            }
+          }
+          Eigen::Vector3d n = fn;
+          if (has_n) {
+            const Eigen::Vector3d vn = w0 * mesh.normals[i0].cast<double>() + w1 * mesh.normals[i1].cast<double>() +
+                                       w2 * mesh.normals[i2].cast<double>();
+            if (vn.norm() > 1e-9) n = vn.normalized();
+          }
+          if (n.dot(view_dir) < 0) n = -n;  // light the side we see (leaves are double-sided)
+          const double lambert = 0.38 + 0.62 * std::max(0.0, n.dot(sun));
+          zb = z;
+          auto* out = &rgb[(static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x + v * s)) * 3];
+          for (int ch = 0; ch < 3; ++ch) {
+            out[ch] = static_cast<std::uint8_t>(std::clamp(std::lround(255.0 * c[static_cast<std::size_t>(ch)] * lambert), 0L, 255L));
+          }
+        });
+      }
+    }
+  }
+  return rgb;
+}
+
+std::vector<std::uint8_t> render_preview_png(const Mesh& mesh, const PreviewOptions& options) {
+  const auto rgb = render_preview_rgb(mesh, options);
+  const int s = std::clamp(options.view_size, 16, 4096);
+  return detail::encode_png(rgb.data(), 2 * s, s, 3);
+}
+
+void write_preview(const std::string& path, const Mesh& mesh, const PreviewOptions& options) {
+  const auto png = render_preview_png(mesh, options);
+  write_file_atomically(path, [&](std::ostream& out) {
+    out.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
+  });
+}
+
+}  // namespace treerecon
