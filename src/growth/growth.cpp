@@ -16,6 +16,7 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 const Eigen::Vector3d kUp(0, 1, 0);
+constexpr double kStemGravitropism = 0.15;
 
 std::string metres(double v) {
   std::ostringstream s;
@@ -86,6 +87,7 @@ class Simulation {
     scale_ = v.height / 10.0;
     base_length_ = p.internode_length * scale_;
     centre_ = v.bounds.center();
+    crown_radius_ = std::max(1e-3, 0.5 * std::max(v.bounds.sizes().x(), v.bounds.sizes().z()));
     prune_height_ = p.low_branch_pruning * v.height;
     nodes_.reserve(static_cast<std::size_t>(std::min(p.max_internodes, 200000)) + 1);
     nodes_.push_back({Eigen::Vector3d::Zero(), -1});
@@ -156,12 +158,15 @@ class Simulation {
   }
 
   // Direction of the light: up and out of the crown (light-free stand-in for Stava's light).
-  Eigen::Vector3d light_dir(const Eigen::Vector3d& q) const {
+  // The outward part fades in over the inner half of the crown radius, so shoots near the
+  // axis (and the stem itself) are not pushed to one side by noise.
+  Eigen::Vector3d light_dir(const Eigen::Vector3d& q, int level) const {
+    Eigen::Vector3d l = kUp;
+    if (level == 0) return l;
     Eigen::Vector3d out = q - centre_;
     out.y() = 0;
     const double n = out.norm();
-    Eigen::Vector3d l = kUp;
-    if (n > 1e-9) l += 0.8 * out / n;
+    if (n > 1e-9) l += 0.8 * std::min(1.0, n / (0.5 * crown_radius_)) * out / n;
     return l.normalized();
   }
 
@@ -219,7 +224,10 @@ class Simulation {
     for (std::size_t si = 0; si < count; ++si) {
       Shoot& s = shoots_[si];
       if (s.state != ShootState::Active) continue;
-      if (rng_.uniform() < p_.apical_bud_kill_probability) {
+      // The stem's apex is spared until it clears the pruned bole: below it no lateral may
+      // take over, and one unlucky draw would leave a bare pole.
+      const bool spared = s.level == 0 && nodes_[static_cast<std::size_t>(s.tip)].pos.y() < prune_height_ + length;
+      if (!spared && rng_.uniform() < p_.apical_bud_kill_probability) {
         s.state = ShootState::Dead;
         ++stats_.dead_buds;
         continue;
@@ -234,27 +242,33 @@ class Simulation {
         }
         const Eigen::Vector3d from = nodes_[static_cast<std::size_t>(s.tip)].pos;
         Eigen::Vector3d d = perturb(s.heading, p_.apical_angle_variance, rng_);
-        d = (d + p_.phototropism * light_dir(from) + p_.gravitropism * kUp).normalized();
+        // The stem is orthotropic: it always turns up (at least kStemGravitropism), so it stays
+        // near the crown axis; negative gravitropism (weeping) acts on the laterals only.
+        const double gravi = s.level == 0 ? std::max(p_.gravitropism, kStemGravitropism) : p_.gravitropism;
+        d = (d + p_.phototropism * light_dir(from, s.level) + gravi * kUp).normalized();
         if (!d.allFinite()) d = s.heading;
         Eigen::Vector3d q = from + d * length;
         if (!inside(q) && s.level == 0) {
-          // The stem must find its way up a thin trunk zone: slide along the boundary (drop the
-          // outward component of the heading) before giving up.
+          // The stem must find its way up a thin trunk zone: before giving up, try sliding
+          // along the boundary (the heading without its outward part), then turning inward.
           const Eigen::Vector3d g = sdf_gradient(vol_, q, 0.25 * length);
-          Eigen::Vector3d slid = d - std::max(0.0, d.dot(g)) * g;
-          if (slid.norm() > 1e-6) {
-            slid = (slid.normalized() + 0.5 * kUp).normalized();
-            const Eigen::Vector3d q2 = from + slid * length;
-            if (inside(q2)) {
-              d = slid;
-              q = q2;
+          const Eigen::Vector3d slid = d - std::max(0.0, d.dot(g)) * g;
+          const std::array<Eigen::Vector3d, 3> candidates{(slid + 0.5 * kUp), (kUp - 0.5 * g), (kUp - 1.5 * g)};
+          for (const Eigen::Vector3d& c : candidates) {
+            if (c.norm() < 1e-6) continue;
+            const Eigen::Vector3d dc = c.normalized();
+            const Eigen::Vector3d qc = from + dc * length;
+            if (inside(qc)) {
+              d = dc;
+              q = qc;
+              break;
             }
           }
         }
         std::uint16_t* occupancy = nullptr;
         if (inside(q)) {
           occupancy = cell(q);
-          if (*occupancy >= p_.crowding) {
+          if (*occupancy >= p_.crowding && s.level > 0) {  // the stem is never shaded out
             s.state = ShootState::Dead;  // shaded out by its neighbours
             ++stats_.crowded_buds;
             break;
@@ -268,7 +282,7 @@ class Simulation {
           break;
         }
         const int id = static_cast<int>(nodes_.size());
-        *occupancy += 1;
+        if (*occupancy < 0xffff) *occupancy += 1;
         nodes_.push_back({q, s.tip});
         s.tip = id;
         s.heading = d;
@@ -287,6 +301,7 @@ class Simulation {
   double base_length_ = 0.3;
   double prune_height_ = 0.0;
   Eigen::Vector3d centre_;
+  double crown_radius_ = 1.0;
   std::vector<Node> nodes_;
   std::vector<Shoot> shoots_;
   std::vector<Bud> buds_;

@@ -43,24 +43,28 @@ std::vector<AlphaTexture> material_textures(const Mesh& mesh) {
 }
 
 // Calls fn(x, y, w0, w1, w2) for every pixel whose centre lies in the screen triangle
-// (barycentric weights of a, b, c). Either winding.
+// (barycentric weights of a, b, c). Either winding. Plain doubles: this is the hot loop.
 template <class Fn>
 void raster_triangle(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c, int width,
                      int height, Fn&& fn) {
-  const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+  const double ax = a.x(), ay = a.y(), bx = b.x(), by = b.y(), cx = c.x(), cy = c.y();
+  const double area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
   if (std::abs(area) < 1e-12) return;
-  const int x0 = std::max(0, static_cast<int>(std::floor(std::min({a.x(), b.x(), c.x()}))));
-  const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max({a.x(), b.x(), c.x()}))));
-  const int y0 = std::max(0, static_cast<int>(std::floor(std::min({a.y(), b.y(), c.y()}))));
-  const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max({a.y(), b.y(), c.y()}))));
+  const int x0 = std::max(0, static_cast<int>(std::floor(std::min({ax, bx, cx}))));
+  const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max({ax, bx, cx}))));
+  const int y0 = std::max(0, static_cast<int>(std::floor(std::min({ay, by, cy}))));
+  const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max({ay, by, cy}))));
   const double inv = 1.0 / area;
   for (int y = y0; y <= y1; ++y) {
+    const double py = y + 0.5;
     for (int x = x0; x <= x1; ++x) {
-      const Eigen::Vector2d p(x + 0.5, y + 0.5);
-      const double w0 = ((b - p).x() * (c - p).y() - (b - p).y() * (c - p).x()) * inv;
-      const double w1 = ((c - p).x() * (a - p).y() - (c - p).y() * (a - p).x()) * inv;
+      const double px = x + 0.5;
+      const double w0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) * inv;
+      if (w0 < 0) continue;
+      const double w1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) * inv;
+      if (w1 < 0) continue;
       const double w2 = 1.0 - w0 - w1;
-      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+      if (w2 < 0) continue;
       fn(x, y, w0, w1, w2);
     }
   }
@@ -104,9 +108,12 @@ std::vector<std::uint8_t> rasterize_front_silhouette(const Mesh& mesh, const Vie
       const Eigen::Vector2d c = map(mesh.origin + mesh.positions[i2].cast<double>());
       raster_triangle(a, b, c, width, height, [&](int x, int y, double w0, double w1, double w2) {
         if (test) {
-          const Eigen::Vector2f uv = (mesh.uvs[i0] * static_cast<float>(w0) + mesh.uvs[i1] * static_cast<float>(w1) +
-                                      mesh.uvs[i2] * static_cast<float>(w2));
-          if (t.alpha(uv.x(), uv.y()) < t.cutoff) return;
+          const auto& u0 = mesh.uvs[i0];
+          const auto& u1 = mesh.uvs[i1];
+          const auto& u2 = mesh.uvs[i2];
+          const auto u = static_cast<float>(w0 * u0.x() + w1 * u1.x() + w2 * u2.x());
+          const auto v = static_cast<float>(w0 * u0.y() + w1 * u1.y() + w2 * u2.y());
+          if (t.alpha(u, v) < t.cutoff) return;
         }
         mask[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = 255;
       });
@@ -130,13 +137,15 @@ void rasterize_skeleton_front_silhouette(const Skeleton& skeleton, const ViewBox
     const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r)));
     const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)));
     const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r)));
-    const Eigen::Vector2d ab = b - a;
-    const double len2 = ab.squaredNorm();
+    const double ax = a.x(), ay = a.y(), abx = b.x() - a.x(), aby = b.y() - a.y();
+    const double len2 = abx * abx + aby * aby;
+    const double r2 = r * r;
     for (int y = y0; y <= y1; ++y) {
       for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector2d p(x + 0.5, y + 0.5);
-        const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-        if ((p - (a + t * ab)).squaredNorm() <= r * r) {
+        const double dx = x + 0.5 - ax, dy = y + 0.5 - ay;
+        const double t = len2 > 0 ? std::clamp((dx * abx + dy * aby) / len2, 0.0, 1.0) : 0.0;
+        const double ex = dx - t * abx, ey = dy - t * aby;
+        if (ex * ex + ey * ey <= r2) {
           mask[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = 255;
         }
       }
