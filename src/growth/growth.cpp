@@ -415,6 +415,12 @@ GrowthResult grow_skeleton(const GrowthVolume& volume, const GrowthParameters& p
   GrowthResult out;
   out.stats = sim.stats();
   const auto& nodes = sim.nodes();
+  if (nodes.size() < 4 && out.stats.stale_buds == 0) {
+    // Nothing was stopped by the volume: the parameters themselves grow (almost) nothing.
+    throw InputError(params.name, "the parameters grow only " + std::to_string(nodes.size() - 1) +
+                                      " internodes in " + std::to_string(out.stats.cycles) +
+                                      " cycles (raise growth_rate or cycles)");
+  }
   if (nodes.size() < 4) {
     throw InputError("volume", "volume too thin to grow in: only " + std::to_string(nodes.size() - 1) +
                                    " internodes of " + metres(out.stats.internode_length) +

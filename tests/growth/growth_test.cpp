@@ -248,6 +248,12 @@ TEST(Growth, VolumesTooSmallOrThinAreClearErrors) {
   empty.distance = [](const Eigen::Vector3d&) { return 1.0; };  // nothing is inside
   EXPECT_EQ(error_of([&] { grow_skeleton(empty, GrowthParameters{}, 1); }),
             "volume: volume too thin to grow in: only 0 internodes of 0.3 m fit (is the root at the bottom of the volume?)");
+  GrowthParameters idle;
+  idle.name = "idle.json";
+  idle.growth_rate = 0.1;
+  idle.cycles = 1;
+  EXPECT_EQ(error_of([&] { grow_skeleton(test::ellipsoid_volume(), idle, 1); }),
+            "idle.json: the parameters grow only 0 internodes in 1 cycles (raise growth_rate or cycles)");
   GrowthVolume none = test::ellipsoid_volume();
   none.distance = nullptr;
   EXPECT_EQ(error_of([&] { grow_skeleton(none, GrowthParameters{}, 1); }), "volume: no distance function");
