@@ -40,6 +40,9 @@ treerecon_module(mesh DEPS treerecon::core TBB::tbb)
 treerecon_module(image DEPS treerecon::core treerecon_opencv)
 treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)
 treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
+treerecon_module(growth DEPS treerecon::core)
+include(GrowthPresets)
+treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 
 add_subdirectory(apps/treerecon)
 
