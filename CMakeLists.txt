@@ -31,6 +31,7 @@ treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::T
 treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
 treerecon_module(mesh DEPS treerecon::core)
 treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
+treerecon_module(skeleton DEPS treerecon::core treerecon::cloud)
 
 add_subdirectory(apps/treerecon)
 

@@ -1,0 +1,38 @@
+#pragma once
+// Skeleton accuracy against known branch axes (synthetic trees, or reference skeletons):
+//   recall    = share of the true axis length within `tolerance` of the skeleton,
+//   precision = share of the skeleton length within `tolerance` of a true axis,
+// both restricted to axes of radius >= min_radius: skeleton length near thinner axes only is
+// left out of precision (neither a hit nor a miss). Lengths are sampled every `step` metres.
+// Brute force over segments: O(samples x segments), fine for a few thousand of each.
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "treerecon/core/skeleton.h"
+
+namespace treerecon {
+
+struct AxisSegment {
+  Eigen::Vector3d a = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  double radius = 0.0;
+};
+
+struct SkeletonAccuracy {
+  double recall = 0.0;
+  double precision = 0.0;
+  double true_length = 0.0;      // axis length counted in recall (m)
+  double skeleton_length = 0.0;  // skeleton length counted in precision (m)
+};
+
+SkeletonAccuracy compare_to_axes(const Skeleton& skeleton, const std::vector<AxisSegment>& axes,
+                                 double tolerance = 0.05, double min_radius = 0.01, double step = 0.01);
+
+// The skeleton's edges as segments (radius = mean of the two node radii).
+std::vector<AxisSegment> skeleton_segments(const Skeleton& skeleton);
+
+// Distance from p to the segment [a, b].
+double point_segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b);
+
+}  // namespace treerecon

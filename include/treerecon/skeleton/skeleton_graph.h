@@ -1,0 +1,49 @@
+#pragma once
+// The step shared by both skeleton methods: from an undirected graph of skeleton points (the
+// contracted L1-medial samples, or the centroids of the graph method's clusters) to a rooted
+// Skeleton. See docs/skeleton.md, "Post-processing".
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "treerecon/cloud/kd_tree.h"
+#include "treerecon/core/point_cloud.h"
+#include "treerecon/core/report.h"
+#include "treerecon/core/skeleton.h"
+
+namespace treerecon {
+
+struct SkeletonGraph {
+  struct Edge {
+    int a = 0;
+    int b = 0;
+    double weight = 0.0;  // the minimum spanning tree prefers light edges
+  };
+  std::vector<Eigen::Vector3d> nodes;  // relative to the cloud origin
+  std::vector<Edge> edges;
+};
+
+struct FinishOptions {
+  // Root in the cloud's relative frame; unset = the lowest node, extended down to the bottom
+  // of the cloud.
+  std::optional<Eigen::Vector3d> root;
+  double node_spacing = 0.05;  // resampling step along branches (m), > 0
+  // A tip branch shorter than spur_factor x (radius at its junction) + 2 x node_spacing is a
+  // spur and is removed.
+  double spur_factor = 1.5;
+  int smooth_iterations = 3;
+  int recentre_iterations = 3;  // moves chain nodes across their tangent to their points' centroid
+};
+
+// Connects the graph's components by their shortest gaps (Boruvka rounds), takes the minimum
+// spanning tree from the root (which breaks cycles), prunes spurs, extends the ends to the end
+// of the points they stand for, smooths chains (Laplacian), resamples them at node_spacing,
+// and estimates each node's radius as the median distance of its nearest cloud points to the
+// local axis. `cloud_tree` indexes cloud.positions(). The Skeleton is in world coordinates.
+// Throws InputError(source, ...) if the graph is empty.
+Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, const KdTree& cloud_tree,
+                         const FinishOptions& options, const std::string& source);
+
+}  // namespace treerecon

@@ -1,0 +1,480 @@
+#include "treerecon/skeleton/skeleton_graph.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <queue>
+
+#include <tbb/parallel_for.h>
+
+#include "treerecon/core/error.h"
+
+namespace treerecon {
+
+namespace {
+
+struct UnionFind {
+  std::vector<int> p;
+  explicit UnionFind(std::size_t n) : p(n) { std::iota(p.begin(), p.end(), 0); }
+  int find(int x) {
+    while (p[static_cast<std::size_t>(x)] != x) {
+      p[static_cast<std::size_t>(x)] = p[static_cast<std::size_t>(p[static_cast<std::size_t>(x)])];
+      x = p[static_cast<std::size_t>(x)];
+    }
+    return x;
+  }
+  bool unite(int a, int b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return false;
+    if (a > b) std::swap(a, b);
+    p[static_cast<std::size_t>(b)] = a;  // smaller id wins: deterministic
+    return true;
+  }
+};
+
+// A rooted tree under construction (nodes can be removed).
+struct Tree {
+  std::vector<Eigen::Vector3d> pos;
+  std::vector<int> parent;
+  std::vector<std::vector<int>> children;
+  std::vector<bool> alive;
+  int root = -1;
+
+  std::size_t size() const { return pos.size(); }
+  int add(const Eigen::Vector3d& p, int par) {
+    const int id = static_cast<int>(pos.size());
+    pos.push_back(p);
+    parent.push_back(par);
+    children.emplace_back();
+    alive.push_back(true);
+    if (par >= 0) children[static_cast<std::size_t>(par)].push_back(id);
+    return id;
+  }
+  std::vector<int> preorder() const {
+    std::vector<int> order, stack{root};
+    while (!stack.empty()) {
+      const int id = stack.back();
+      stack.pop_back();
+      order.push_back(id);
+      const auto& ch = children[static_cast<std::size_t>(id)];
+      for (auto it = ch.rbegin(); it != ch.rend(); ++it) stack.push_back(*it);
+    }
+    return order;
+  }
+  // A node of degree 1 that ends a chain: a tip, or the root with one child.
+  bool is_end(int id) const {
+    const auto& ch = children[static_cast<std::size_t>(id)];
+    return id == root ? ch.size() == 1 : ch.empty();
+  }
+};
+
+// Boruvka rounds: every component links to its nearest node in another component until one is
+// left. Brute force per round (the graphs hold at most a few thousand nodes).
+void connect_components(const std::vector<Eigen::Vector3d>& nodes, std::vector<SkeletonGraph::Edge>& edges) {
+  const int n = static_cast<int>(nodes.size());
+  UnionFind uf(nodes.size());
+  for (const auto& e : edges) uf.unite(e.a, e.b);
+  for (;;) {
+    std::vector<int> comp(nodes.size());
+    for (int i = 0; i < n; ++i) comp[static_cast<std::size_t>(i)] = uf.find(i);
+    struct Best {
+      double d = std::numeric_limits<double>::infinity();
+      int a = -1, b = -1;
+    };
+    std::vector<Best> best(nodes.size());
+    bool several = false;
+    // Parallel over i; each i finds its nearest foreign node, then a serial fixed-order reduce.
+    std::vector<Best> per_node(nodes.size());
+    tbb::parallel_for(0, n, [&](int i) {
+      Best b;
+      for (int j = 0; j < n; ++j) {
+        if (comp[static_cast<std::size_t>(j)] == comp[static_cast<std::size_t>(i)]) continue;
+        const double d = (nodes[static_cast<std::size_t>(i)] - nodes[static_cast<std::size_t>(j)]).squaredNorm();
+        if (d < b.d) b = {d, i, j};
+      }
+      per_node[static_cast<std::size_t>(i)] = b;
+    });
+    for (int i = 0; i < n; ++i) {
+      const Best& b = per_node[static_cast<std::size_t>(i)];
+      if (b.a < 0) continue;
+      several = true;
+      Best& cb = best[static_cast<std::size_t>(comp[static_cast<std::size_t>(i)])];
+      if (b.d < cb.d) cb = b;
+    }
+    if (!several) return;
+    for (const auto& b : best) {
+      if (b.a < 0) continue;
+      if (uf.unite(b.a, b.b)) edges.push_back({b.a, b.b, std::sqrt(b.d)});
+    }
+  }
+}
+
+// Prim's minimum spanning tree from `root` (Prim 1957).
+Tree spanning_tree(const std::vector<Eigen::Vector3d>& nodes, const std::vector<SkeletonGraph::Edge>& edges, int root) {
+  const std::size_t n = nodes.size();
+  std::vector<std::vector<std::pair<int, double>>> adj(n);
+  for (const auto& e : edges) {
+    if (e.a == e.b) continue;
+    adj[static_cast<std::size_t>(e.a)].push_back({e.b, e.weight});
+    adj[static_cast<std::size_t>(e.b)].push_back({e.a, e.weight});
+  }
+  std::vector<int> parent(n, -1);
+  std::vector<bool> done(n, false);
+  using Item = std::tuple<double, int, int>;  // weight, node, parent
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> heap;
+  heap.push({0.0, root, -1});
+  std::vector<int> order;
+  while (!heap.empty()) {
+    const auto [w, v, p] = heap.top();
+    heap.pop();
+    if (done[static_cast<std::size_t>(v)]) continue;
+    done[static_cast<std::size_t>(v)] = true;
+    parent[static_cast<std::size_t>(v)] = p;
+    order.push_back(v);
+    for (const auto& [u, wu] : adj[static_cast<std::size_t>(v)]) {
+      if (!done[static_cast<std::size_t>(u)]) heap.push({wu, u, v});
+    }
+  }
+  // Rebuild with ids in visiting order (parents before children).
+  Tree t;
+  std::vector<int> new_id(n, -1);
+  for (int v : order) {
+    const int p = parent[static_cast<std::size_t>(v)];
+    new_id[static_cast<std::size_t>(v)] = t.add(nodes[static_cast<std::size_t>(v)], p < 0 ? -1 : new_id[static_cast<std::size_t>(p)]);
+  }
+  t.root = 0;
+  return t;
+}
+
+void remove_subtree(Tree& t, int id) {
+  const int p = t.parent[static_cast<std::size_t>(id)];
+  if (p >= 0) {
+    auto& ch = t.children[static_cast<std::size_t>(p)];
+    ch.erase(std::remove(ch.begin(), ch.end(), id), ch.end());
+  }
+  std::vector<int> stack{id};
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    t.alive[static_cast<std::size_t>(v)] = false;
+    for (int c : t.children[static_cast<std::size_t>(v)]) stack.push_back(c);
+    t.children[static_cast<std::size_t>(v)].clear();
+  }
+}
+
+// Removes tip chains that do not reach out of their parent's surface by more than two steps.
+void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
+  for (int pass = 0; pass < 8; ++pass) {
+    struct Spur {
+      double length;
+      int first;     // child of the junction where the chain starts
+      int junction;
+    };
+    std::vector<Spur> spurs;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const int id = static_cast<int>(i);
+      if (!t.alive[i] || !t.children[i].empty() || id == t.root) continue;
+      double len = 0;
+      int cur = id;
+      while (t.parent[static_cast<std::size_t>(cur)] >= 0) {
+        const int p = t.parent[static_cast<std::size_t>(cur)];
+        len += (t.pos[static_cast<std::size_t>(cur)] - t.pos[static_cast<std::size_t>(p)]).norm();
+        if (t.children[static_cast<std::size_t>(p)].size() >= 2) {
+          spurs.push_back({len, cur, p});
+          break;
+        }
+        cur = p;
+      }
+    }
+    std::sort(spurs.begin(), spurs.end(), [](const Spur& a, const Spur& b) {
+      return a.length != b.length ? a.length < b.length : a.first < b.first;
+    });
+    bool changed = false;
+    for (const auto& s : spurs) {
+      if (t.children[static_cast<std::size_t>(s.junction)].size() < 2) continue;  // no longer a junction
+      const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
+      (void)index;
+      const double r = std::sqrt(static_cast<double>(d2));
+      if (s.length < o.spur_factor * r + 2 * o.node_spacing) {
+        remove_subtree(t, s.first);
+        changed = true;
+      }
+    }
+    if (!changed) return;
+  }
+}
+
+// The unit direction in which an end node points away from its neighbour.
+Eigen::Vector3d end_direction(const Tree& t, int id) {
+  const int other = id == t.root ? t.children[static_cast<std::size_t>(id)].front() : t.parent[static_cast<std::size_t>(id)];
+  // Average over up to three edges so a kinked last edge does not steer the extension.
+  Eigen::Vector3d far = t.pos[static_cast<std::size_t>(other)];
+  int prev = id, cur = other;
+  for (int k = 0; k < 2; ++k) {
+    int next = -1;
+    if (cur == t.root) break;
+    if (prev == t.parent[static_cast<std::size_t>(cur)]) {
+      if (t.children[static_cast<std::size_t>(cur)].size() != 1) break;
+      next = t.children[static_cast<std::size_t>(cur)].front();
+    } else {
+      next = t.parent[static_cast<std::size_t>(cur)];
+    }
+    if (next < 0) break;
+    far = t.pos[static_cast<std::size_t>(next)];
+    prev = cur;
+    cur = next;
+  }
+  const Eigen::Vector3d d = t.pos[static_cast<std::size_t>(id)] - far;
+  return d.norm() > 0 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitZ();
+}
+
+std::vector<Eigen::Vector3f> live_positions(const Tree& t, std::vector<int>& ids) {
+  std::vector<Eigen::Vector3f> pts;
+  ids.clear();
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!t.alive[i]) continue;
+    ids.push_back(static_cast<int>(i));
+    pts.push_back(t.pos[i].cast<float>());
+  }
+  return pts;
+}
+
+// For every cloud point (at most ~60k, by a fixed stride), the nearest live node.
+std::vector<int> assign_points(const Tree& t, const PointCloud& cloud, std::size_t& stride) {
+  std::vector<int> ids;
+  const std::vector<Eigen::Vector3f> pts = live_positions(t, ids);
+  KdTree nodes(pts);
+  stride = std::max<std::size_t>(1, cloud.size() / 60000);
+  const std::size_t m = (cloud.size() + stride - 1) / stride;
+  std::vector<int> owner(m);
+  tbb::parallel_for(std::size_t{0}, m, [&](std::size_t k) {
+    owner[k] = ids[nodes.nearest(cloud.positions()[k * stride]).first];
+  });
+  return owner;
+}
+
+// Moves each end node out to the 95th percentile of its points along the end direction:
+// contraction and binning both leave the ends short of the branch tips and the stem base.
+void extend_ends(Tree& t, const PointCloud& cloud, bool extend_root) {
+  std::size_t stride = 1;
+  const std::vector<int> owner = assign_points(t, cloud, stride);
+  std::vector<std::vector<double>> along(t.size());
+  std::vector<Eigen::Vector3d> dir(t.size(), Eigen::Vector3d::Zero());
+  std::vector<bool> is_end(t.size(), false);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const int id = static_cast<int>(i);
+    if (!t.alive[i] || !t.is_end(id)) continue;
+    if (id == t.root && !extend_root) continue;
+    is_end[i] = true;
+    dir[i] = end_direction(t, id);
+  }
+  for (std::size_t k = 0; k < owner.size(); ++k) {
+    const auto o = static_cast<std::size_t>(owner[k]);
+    if (!is_end[o]) continue;
+    along[o].push_back((cloud.positions()[k * stride].cast<double>() - t.pos[o]).dot(dir[o]));
+  }
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!is_end[i] || along[i].size() < 3) continue;
+    auto& a = along[i];
+    const std::size_t q = std::min(a.size() - 1, static_cast<std::size_t>(std::floor(0.95 * static_cast<double>(a.size()))));
+    std::nth_element(a.begin(), a.begin() + static_cast<std::ptrdiff_t>(q), a.end());
+    if (a[q] > 0) t.pos[i] += a[q] * dir[i];
+  }
+}
+
+// Lloyd-style re-centring: each chain node moves, across its tangent only, to the centroid of
+// the cloud points nearest to it. Corrects the junction offsets of binning (clusters that mix
+// the parent's ring with the child's base) and contraction leftovers.
+void recentre(Tree& t, const PointCloud& cloud) {
+  std::size_t stride = 1;
+  const std::vector<int> owner = assign_points(t, cloud, stride);
+  std::vector<Eigen::Vector3d> sum(t.size(), Eigen::Vector3d::Zero());
+  std::vector<int> cnt(t.size(), 0);
+  for (std::size_t k = 0; k < owner.size(); ++k) {
+    sum[static_cast<std::size_t>(owner[k])] += cloud.positions()[k * stride].cast<double>();
+    ++cnt[static_cast<std::size_t>(owner[k])];
+  }
+  std::vector<Eigen::Vector3d> next = t.pos;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!t.alive[i] || cnt[i] < 5 || static_cast<int>(i) == t.root || t.children[i].size() != 1) continue;
+    const Eigen::Vector3d d = t.pos[static_cast<std::size_t>(t.children[i].front())] - t.pos[static_cast<std::size_t>(t.parent[i])];
+    if (d.norm() <= 0) continue;
+    const Eigen::Vector3d tan = d.normalized();
+    const Eigen::Vector3d off = sum[i] / cnt[i] - t.pos[i];
+    next[i] = t.pos[i] + off - off.dot(tan) * tan;
+  }
+  t.pos = std::move(next);
+}
+
+// Laplacian smoothing of chain interiors (nodes with one parent and one child), Jacobi style.
+void smooth_chains(Tree& t, int iterations) {
+  for (int it = 0; it < iterations; ++it) {
+    std::vector<Eigen::Vector3d> next = t.pos;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      if (!t.alive[i] || static_cast<int>(i) == t.root || t.children[i].size() != 1) continue;
+      const Eigen::Vector3d mid = 0.5 * (t.pos[static_cast<std::size_t>(t.parent[i])] + t.pos[static_cast<std::size_t>(t.children[i].front())]);
+      next[i] = t.pos[i] + 0.5 * (mid - t.pos[i]);
+    }
+    t.pos = std::move(next);
+  }
+}
+
+// Resamples every chain between junctions, the root and tips at about `step`.
+Tree resample(const Tree& t, double step) {
+  Tree out;
+  std::vector<int> new_id(t.size(), -1);
+  out.root = out.add(t.pos[static_cast<std::size_t>(t.root)], -1);
+  new_id[static_cast<std::size_t>(t.root)] = out.root;
+  std::vector<int> stack{t.root};
+  while (!stack.empty()) {
+    const int start = stack.back();
+    stack.pop_back();
+    const auto& ch = t.children[static_cast<std::size_t>(start)];
+    for (auto it = ch.rbegin(); it != ch.rend(); ++it) {
+      std::vector<Eigen::Vector3d> poly{t.pos[static_cast<std::size_t>(start)]};
+      int cur = *it;
+      poly.push_back(t.pos[static_cast<std::size_t>(cur)]);
+      while (t.children[static_cast<std::size_t>(cur)].size() == 1) {
+        cur = t.children[static_cast<std::size_t>(cur)].front();
+        poly.push_back(t.pos[static_cast<std::size_t>(cur)]);
+      }
+      std::vector<double> arc{0.0};
+      for (std::size_t k = 1; k < poly.size(); ++k) arc.push_back(arc.back() + (poly[k] - poly[k - 1]).norm());
+      const double len = arc.back();
+      const int segments = std::max(1, static_cast<int>(std::lround(len / step)));
+      int prev = new_id[static_cast<std::size_t>(start)];
+      std::size_t k = 1;
+      for (int s = 1; s < segments; ++s) {
+        const double target = len * s / segments;
+        while (k + 1 < arc.size() && arc[k] < target) ++k;
+        const double span = arc[k] - arc[k - 1];
+        const double f = span > 0 ? (target - arc[k - 1]) / span : 0.0;
+        prev = out.add(poly[k - 1] + f * (poly[k] - poly[k - 1]), prev);
+      }
+      new_id[static_cast<std::size_t>(cur)] = out.add(poly.back(), prev);
+      if (!t.children[static_cast<std::size_t>(cur)].empty()) stack.push_back(cur);
+    }
+  }
+  return out;
+}
+
+Eigen::Vector3d tangent(const Tree& t, int id) {
+  const auto i = static_cast<std::size_t>(id);
+  Eigen::Vector3d a = t.pos[i], b = t.pos[i];
+  if (t.parent[i] >= 0) a = t.pos[static_cast<std::size_t>(t.parent[i])];
+  if (t.children[i].size() == 1) b = t.pos[static_cast<std::size_t>(t.children[i].front())];
+  else if (t.parent[i] < 0 && !t.children[i].empty()) b = t.pos[static_cast<std::size_t>(t.children[i].front())];
+  const Eigen::Vector3d d = b - a;
+  return d.norm() > 0 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitZ();
+}
+
+// Radius per node: median distance of its nearest cloud points to the line through the node
+// along its tangent; nodes with fewer than 3 points take their neighbours' values; then a
+// 3-node median along the tree.
+std::vector<double> estimate_radii(const Tree& t, const PointCloud& cloud) {
+  std::size_t stride = 1;
+  const std::vector<int> owner = assign_points(t, cloud, stride);
+  std::vector<Eigen::Vector3d> tan(t.size());
+  for (std::size_t i = 0; i < t.size(); ++i) tan[i] = tangent(t, static_cast<int>(i));
+  std::vector<std::vector<double>> dist(t.size());
+  for (std::size_t k = 0; k < owner.size(); ++k) {
+    const auto o = static_cast<std::size_t>(owner[k]);
+    const Eigen::Vector3d v = cloud.positions()[k * stride].cast<double>() - t.pos[o];
+    dist[o].push_back((v - v.dot(tan[o]) * tan[o]).norm());
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> r(t.size(), nan);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    auto& d = dist[i];
+    if (d.size() < 3) continue;
+    std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+    r[i] = d[d.size() / 2];
+  }
+  const std::vector<int> order = t.preorder();
+  for (int pass = 0; pass < 64; ++pass) {
+    bool missing = false;
+    for (int id : order) {
+      const auto i = static_cast<std::size_t>(id);
+      if (!std::isnan(r[i])) continue;
+      double sum = 0;
+      int cnt = 0;
+      if (t.parent[i] >= 0 && !std::isnan(r[static_cast<std::size_t>(t.parent[i])])) {
+        sum += r[static_cast<std::size_t>(t.parent[i])];
+        ++cnt;
+      }
+      for (int c : t.children[i]) {
+        if (!std::isnan(r[static_cast<std::size_t>(c)])) {
+          sum += r[static_cast<std::size_t>(c)];
+          ++cnt;
+        }
+      }
+      if (cnt > 0) r[i] = sum / cnt;
+      else missing = true;
+    }
+    if (!missing) break;
+  }
+  std::vector<double> out(t.size());
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    std::vector<double> w{r[i]};
+    if (t.parent[i] >= 0) w.push_back(r[static_cast<std::size_t>(t.parent[i])]);
+    if (t.children[i].size() == 1) w.push_back(r[static_cast<std::size_t>(t.children[i].front())]);
+    std::sort(w.begin(), w.end());
+    out[i] = std::isnan(w[w.size() / 2]) ? 0.0 : w[w.size() / 2];
+  }
+  return out;
+}
+
+}  // namespace
+
+Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, const KdTree& cloud_tree,
+                         const FinishOptions& o, const std::string& source) {
+  if (graph.nodes.empty()) throw InputError(source, "no skeleton points could be found in the cloud");
+  if (!(o.node_spacing > 0)) throw InternalError("finish_skeleton", "node_spacing must be positive");
+  std::vector<Eigen::Vector3d> nodes = graph.nodes;
+  std::vector<SkeletonGraph::Edge> edges = graph.edges;
+  connect_components(nodes, edges);
+
+  int root = 0;
+  if (o.root) {
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      const double d = (nodes[i] - *o.root).norm();
+      if (d < best) {
+        best = d;
+        root = static_cast<int>(i);
+      }
+    }
+    if (best > 0.25 * o.node_spacing) {
+      nodes.push_back(*o.root);
+      edges.push_back({static_cast<int>(nodes.size()) - 1, root, best});
+      root = static_cast<int>(nodes.size()) - 1;
+    }
+  } else {
+    for (std::size_t i = 1; i < nodes.size(); ++i) {
+      if (nodes[i].z() < nodes[static_cast<std::size_t>(root)].z()) root = static_cast<int>(i);
+    }
+  }
+  Tree t = spanning_tree(nodes, edges, root);
+  prune_spurs(t, cloud_tree, o);
+  extend_ends(t, cloud, !o.root.has_value());
+  for (int k = 0; k < o.recentre_iterations; ++k) {
+    recentre(t, cloud);
+    smooth_chains(t, 1);
+  }
+  smooth_chains(t, o.smooth_iterations);
+  const Tree r = resample(t, o.node_spacing);
+  const std::vector<double> radii = estimate_radii(r, cloud);
+
+  Skeleton s;
+  std::vector<int> id(r.size(), -1);
+  for (int v : r.preorder()) {
+    const auto i = static_cast<std::size_t>(v);
+    id[i] = s.add_node(cloud.origin() + r.pos[i], radii[i], r.parent[i] < 0 ? -1 : id[static_cast<std::size_t>(r.parent[i])]);
+  }
+  s.set_up(UpAxis::Z);
+  return s;
+}
+
+}  // namespace treerecon
