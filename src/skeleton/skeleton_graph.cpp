@@ -5,6 +5,7 @@
 #include <limits>
 #include <numeric>
 #include <queue>
+#include <cstdio>
 
 #include <tbb/parallel_for.h>
 
@@ -197,12 +198,127 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
       const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
       (void)index;
       const double r = std::sqrt(static_cast<double>(d2));
-      if (s.length < o.spur_factor * r + 2 * o.node_spacing) {
+      if (s.length < o.spur_factor * r + o.node_spacing) {
         remove_subtree(t, s.first);
         changed = true;
       }
     }
     if (!changed) return;
+  }
+}
+
+// Walks `steps` nodes from `id` towards the root, or down the main (longest) child.
+int walk(const Tree& t, int id, int steps, bool up, const std::vector<double>& subtree) {
+  for (int k = 0; k < steps; ++k) {
+    const auto i = static_cast<std::size_t>(id);
+    if (up) {
+      if (t.parent[i] < 0) break;
+      id = t.parent[i];
+    } else {
+      if (t.children[i].empty()) break;
+      int best = t.children[i].front();
+      auto len_of = [&](int c) { return static_cast<std::size_t>(c) < subtree.size() ? subtree[static_cast<std::size_t>(c)] : 0.0; };
+      for (int c : t.children[i]) {
+        if (len_of(c) > len_of(best)) best = c;
+      }
+      id = best;
+    }
+  }
+  return id;
+}
+
+std::vector<double> subtree_lengths(const Tree& t) {
+  std::vector<double> len(t.size(), 0.0);
+  const std::vector<int> order = t.preorder();
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    const auto i = static_cast<std::size_t>(*it);
+    if (t.parent[i] >= 0) len[static_cast<std::size_t>(t.parent[i])] += len[i] + (t.pos[i] - t.pos[static_cast<std::size_t>(t.parent[i])]).norm();
+  }
+  return len;
+}
+
+// Branch bases: where a lateral branch leaves its parent, binning and contraction both bend
+// the first nodes of the branch along the parent's surface. The side chain's nodes that lie
+// within the parent's radius (+ half a step) of the parent's axis are dropped, the junction is
+// put on the parent's axis line and the branch restarts there, straight to its first clean node.
+void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step) {
+  const std::vector<double> subtree = subtree_lengths(t);
+  for (int j : t.preorder()) {
+    const auto ju = static_cast<std::size_t>(j);
+    if (t.children[ju].size() < 2) continue;
+    int main = t.children[ju].front();
+    for (int c : t.children[ju]) {
+      if (subtree[static_cast<std::size_t>(c)] > subtree[static_cast<std::size_t>(main)]) main = c;
+    }
+    const int up = walk(t, j, 3, true, subtree);
+    const int down = walk(t, main, 2, false, subtree);
+    const Eigen::Vector3d a = t.pos[static_cast<std::size_t>(up)], b = t.pos[static_cast<std::size_t>(down)];
+    if ((b - a).norm() < 1e-9) continue;
+    const Eigen::Vector3d axis = (b - a).normalized();
+    auto line_distance = [&](const Eigen::Vector3d& p) {
+      const Eigen::Vector3d v = p - a;
+      return (v - v.dot(axis) * axis).norm();
+    };
+    const double r = std::sqrt(static_cast<double>(cloud_tree.nearest(a.cast<float>()).second));
+    const double zone = 2.0 * r + 0.5 * step;
+    const std::vector<int> kids = t.children[ju];
+    for (int c : kids) {
+      if (c == main) continue;
+      std::vector<int> base;
+      int cur = c;
+      while (t.children[static_cast<std::size_t>(cur)].size() == 1 && line_distance(t.pos[static_cast<std::size_t>(cur)]) < zone) {
+        base.push_back(cur);
+        cur = t.children[static_cast<std::size_t>(cur)].front();
+      }
+      if (base.empty()) continue;
+      // cur is the first clean node. The branch restarts on the parent's axis where the line
+      // through its clean part meets it (closest point of the two lines), inserted into the
+      // parent chain between `up` and j.
+      auto& ch = t.children[ju];
+      ch.erase(std::remove(ch.begin(), ch.end(), c), ch.end());
+      for (int bnode : base) {
+        t.alive[static_cast<std::size_t>(bnode)] = false;
+        t.children[static_cast<std::size_t>(bnode)].clear();
+      }
+      int attach = j;
+      const int further = walk(t, cur, 2, false, subtree);
+      const Eigen::Vector3d bd = t.pos[static_cast<std::size_t>(cur)] - t.pos[static_cast<std::size_t>(further)];
+      const double proj_j = (t.pos[ju] - a).dot(axis);
+      if (bd.norm() > 1e-9) {
+        const Eigen::Vector3d e = bd.normalized();
+        const Eigen::Vector3d w0 = a - t.pos[static_cast<std::size_t>(cur)];
+        const double bb = axis.dot(e), dd = axis.dot(w0), ee = e.dot(w0);
+        const double den = 1 - bb * bb;
+        if (den > 1e-6) {
+          const double sa = (bb * ee - dd) / den;  // parameter on the parent line
+          if (sa < proj_j) {
+            // Find the parent-chain edge (u -> v) on the way from j up to `up` that spans sa.
+            int v = j;
+            while (v != up && t.parent[static_cast<std::size_t>(v)] >= 0) {
+              const int u = t.parent[static_cast<std::size_t>(v)];
+              const double pu = (t.pos[static_cast<std::size_t>(u)] - a).dot(axis);
+              if (pu <= sa || u == up) {
+                const double target = std::max(sa, pu);
+                auto& uch = t.children[static_cast<std::size_t>(u)];
+                const int m = t.add(a + target * axis, u);
+                auto& uch2 = t.children[static_cast<std::size_t>(u)];
+                (void)uch;
+                uch2.erase(std::remove(uch2.begin(), uch2.end(), v), uch2.end());
+                t.parent[static_cast<std::size_t>(v)] = m;
+                t.children[static_cast<std::size_t>(m)].push_back(v);
+                attach = m;
+                break;
+              }
+              v = u;
+            }
+          }
+        }
+      }
+      t.parent[static_cast<std::size_t>(cur)] = attach;
+      t.children[static_cast<std::size_t>(attach)].push_back(cur);
+    }
+    const Eigen::Vector3d v = t.pos[ju] - a;
+    t.pos[ju] = a + v.dot(axis) * axis;
   }
 }
 
@@ -458,7 +574,8 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   }
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
-  extend_ends(t, cloud, !o.root.has_value());
+  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing);
+  if (o.extend) extend_ends(t, cloud, !o.root.has_value());
   for (int k = 0; k < o.recentre_iterations; ++k) {
     recentre(t, cloud);
     smooth_chains(t, 1);

@@ -30,11 +30,13 @@ struct FinishOptions {
   // of the cloud.
   std::optional<Eigen::Vector3d> root;
   double node_spacing = 0.05;  // resampling step along branches (m), > 0
-  // A tip branch shorter than spur_factor x (radius at its junction) + 2 x node_spacing is a
+  // A tip branch shorter than spur_factor x (radius at its junction) + node_spacing is a
   // spur and is removed.
-  double spur_factor = 1.5;
+  double spur_factor = 1.0;
   int smooth_iterations = 3;
-  int recentre_iterations = 3;  // moves chain nodes across their tangent to their points' centroid
+  int recentre_iterations = 3;
+  bool straighten = true;
+  bool extend = true;  // moves chain nodes across their tangent to their points' centroid
 };
 
 // Connects the graph's components by their shortest gaps (Boruvka rounds), takes the minimum
