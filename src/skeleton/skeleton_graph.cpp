@@ -198,7 +198,7 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
       const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
       (void)index;
       const double r = std::sqrt(static_cast<double>(d2));
-      if (s.length < o.spur_factor * r + o.node_spacing) {
+      if (s.length < o.spur_factor * r + o.spur_steps * o.node_spacing) {
         remove_subtree(t, s.first);
         changed = true;
       }
@@ -299,6 +299,10 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step) {
               const double pu = (t.pos[static_cast<std::size_t>(u)] - a).dot(axis);
               if (pu <= sa || u == up) {
                 const double target = std::max(sa, pu);
+                if (target - pu < 0.25 * step || proj_j - target < 0.25 * step) {
+                  attach = (target - pu < 0.25 * step) ? u : j;
+                  break;
+                }
                 auto& uch = t.children[static_cast<std::size_t>(u)];
                 const int m = t.add(a + target * axis, u);
                 auto& uch2 = t.children[static_cast<std::size_t>(u)];
@@ -406,21 +410,38 @@ void extend_ends(Tree& t, const PointCloud& cloud, bool extend_root) {
 void recentre(Tree& t, const PointCloud& cloud) {
   std::size_t stride = 1;
   const std::vector<int> owner = assign_points(t, cloud, stride);
-  std::vector<Eigen::Vector3d> sum(t.size(), Eigen::Vector3d::Zero());
-  std::vector<int> cnt(t.size(), 0);
-  for (std::size_t k = 0; k < owner.size(); ++k) {
-    sum[static_cast<std::size_t>(owner[k])] += cloud.positions()[k * stride].cast<double>();
-    ++cnt[static_cast<std::size_t>(owner[k])];
-  }
+  std::vector<std::vector<std::uint32_t>> mine(t.size());
+  for (std::size_t k = 0; k < owner.size(); ++k) mine[static_cast<std::size_t>(owner[k])].push_back(static_cast<std::uint32_t>(k * stride));
   std::vector<Eigen::Vector3d> next = t.pos;
-  for (std::size_t i = 0; i < t.size(); ++i) {
-    if (!t.alive[i] || cnt[i] < 5 || static_cast<int>(i) == t.root || t.children[i].size() != 1) continue;
+  tbb::parallel_for(std::size_t{0}, t.size(), [&](std::size_t i) {
+    if (!t.alive[i] || mine[i].size() < 5 || static_cast<int>(i) == t.root || t.children[i].size() != 1) return;
     const Eigen::Vector3d d = t.pos[static_cast<std::size_t>(t.children[i].front())] - t.pos[static_cast<std::size_t>(t.parent[i])];
-    if (d.norm() <= 0) continue;
+    if (d.norm() <= 0) return;
     const Eigen::Vector3d tan = d.normalized();
-    const Eigen::Vector3d off = sum[i] / cnt[i] - t.pos[i];
-    next[i] = t.pos[i] + off - off.dot(tan) * tan;
-  }
+    // Trimmed centroid in the cross-section plane: points much farther than the median (the
+    // base of a branch, a neighbouring surface) are left out, twice.
+    Eigen::Vector3d c = t.pos[i];
+    std::vector<double> dist(mine[i].size());
+    double limit = std::numeric_limits<double>::infinity();
+    for (int round = 0; round < 3; ++round) {
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      int cnt = 0;
+      for (std::size_t k = 0; k < mine[i].size(); ++k) {
+        const Eigen::Vector3d v = cloud.positions()[mine[i][k]].cast<double>() - c;
+        dist[k] = (v - v.dot(tan) * tan).norm();
+        if (dist[k] <= limit) {
+          sum += v - v.dot(tan) * tan;
+          ++cnt;
+        }
+      }
+      if (cnt < 3) break;
+      c += sum / cnt;
+      std::vector<double> sorted = dist;
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+      limit = 1.3 * sorted[sorted.size() / 2];
+    }
+    next[i] = c;
+  });
   t.pos = std::move(next);
 }
 

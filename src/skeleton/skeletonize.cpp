@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 
 #include <Eigen/Eigenvalues>
 
@@ -127,10 +126,7 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
 
   FinishOptions fo;
   fo.root = root;
-  fo.node_spacing = o.node_spacing > 0 ? o.node_spacing : std::max(8 * spacing, diag / 150);
-  if (const char* e = std::getenv("TR_RECENTRE")) fo.recentre_iterations = std::atoi(e);  // DEBUG
-  if (const char* e = std::getenv("TR_STRAIGHT")) fo.straighten = std::atoi(e) != 0;  // DEBUG
-  if (const char* e = std::getenv("TR_EXTEND")) fo.extend = std::atoi(e) != 0;  // DEBUG
+  fo.node_spacing = o.node_spacing > 0 ? o.node_spacing : std::max(4 * spacing, diag / 150);
   report.set("skeleton/method", skeleton_method_name(o.method));
   report.set("skeleton/node_spacing", fo.node_spacing);
 

@@ -21,11 +21,11 @@ namespace treerecon {
 
 struct L1MedialOptions {
   std::size_t samples = 1000;       // |I|
-  std::size_t attraction_points = 20000;  // Q is voxel-downsampled to about this many
+  std::size_t attraction_points = 10000;  // Q is voxel-downsampled to about this many
   double mu = 0.35;                  // repulsion weight, in [0, 1/2)
   double sigma_branch = 0.9;         // directionality above which a sample is a branch candidate
-  int max_steps = 6;                 // h steps (h0, 1.5 h0, ...)
-  int iterations_per_step = 12;      // fixed-point iterations per h (stops earlier on convergence)
+  int max_steps = 4;                 // h steps (h0, 1.5 h0, ...)
+  int iterations_per_step = 8;       // fixed-point iterations per h (stops earlier on convergence)
   std::size_t input_points = 0;      // |J| for h0 (the full cloud's size); 0 = size of Q
   double h0 = 0.0;                   // 0 = 2 d_bb / cbrt(|J|)
   std::uint64_t seed = 1;

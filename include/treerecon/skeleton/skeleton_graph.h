@@ -30,9 +30,10 @@ struct FinishOptions {
   // of the cloud.
   std::optional<Eigen::Vector3d> root;
   double node_spacing = 0.05;  // resampling step along branches (m), > 0
-  // A tip branch shorter than spur_factor x (radius at its junction) + node_spacing is a
-  // spur and is removed.
+  // A tip branch shorter than spur_factor x (radius at its junction) + spur_steps x
+  // node_spacing is a spur and is removed.
   double spur_factor = 1.0;
+  double spur_steps = 2.5;
   int smooth_iterations = 3;
   int recentre_iterations = 3;
   bool straighten = true;

@@ -27,7 +27,7 @@ struct SkeletonOptions {
   std::size_t samples = 0;              // L1: initial sample count; 0 = 2 % of the points, 300..2500
   std::optional<Eigen::Vector3d> root;  // world coordinates; unset = lowest trunk point
   double root_tolerance = 0.0;          // --root may lie this far from the cloud; 0 = auto
-  double node_spacing = 0.0;            // output node spacing; 0 = max(8 x spacing, diagonal / 150)
+  double node_spacing = 0.0;            // output node spacing; 0 = max(4 x spacing, diagonal / 150)
   double bin_width = 0.0;               // graph: path-length bin; 0 = node spacing
   std::uint64_t seed = 1;
 };
