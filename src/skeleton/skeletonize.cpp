@@ -79,7 +79,6 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
   double spacing = 0, diag = 0;
   {
     auto stage = report.stage("skeleton/prepare");
-    input.validate(source);
     // Keep only finite points (the readers keep NaN rows for the caller to drop).
     std::vector<bool> keep(input.size(), true);
     std::size_t bad = 0;
@@ -91,7 +90,11 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
     }
     cloud.set_origin(input.origin());
     cloud.positions() = input.positions();
-    if (bad > 0) cloud.filter(keep);
+    if (bad > 0) {
+      cloud.filter(keep);
+      progress.warn(source + ": " + std::to_string(bad) + " points with a non-finite coordinate ignored");
+      report.set("points/non_finite", bad);
+    }
     check_shape(cloud, source);
     // Very large clouds: clustered downsampling first (the skeleton does not need > 150k).
     if (cloud.size() > 200000) {

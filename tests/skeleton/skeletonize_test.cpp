@@ -110,6 +110,15 @@ TEST(Skeletonize, RefusesCloudsThatAreNoTree) {
   EXPECT_EQ(error_of(plane).rfind("cloud.xyz: cloud is flat (a plane: thickness ", 0), 0u) << error_of(plane);
 }
 
+TEST(Skeletonize, IgnoresNonFinitePoints) {
+  PointCloud cloud;
+  Rng rng(4);
+  for (int i = 0; i < 40; ++i) cloud.add_world({rng.uniform(), rng.uniform(), rng.uniform()});
+  for (int i = 0; i < 30; ++i) cloud.add_world({NAN, 0, 0});
+  // 40 finite points are too few, whatever the NaN rows add.
+  EXPECT_EQ(error_of(cloud), "cloud.xyz: too few points: 40 (a skeleton needs at least 50)");
+}
+
 TEST(Skeletonize, RefusesARootFarFromTheCloud) {
   SkeletonOptions o;
   o.root = small_tree().cloud.origin() + Eigen::Vector3d(0, 0, 10);
