@@ -241,7 +241,7 @@ std::vector<double> subtree_lengths(const Tree& t) {
 // the first nodes of the branch along the parent's surface. The side chain's nodes that lie
 // within the parent's radius (+ half a step) of the parent's axis are dropped, the junction is
 // put on the parent's axis line and the branch restarts there, straight to its first clean node.
-void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step) {
+void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor) {
   const std::vector<double> subtree = subtree_lengths(t);
   for (int j : t.preorder()) {
     const auto ju = static_cast<std::size_t>(j);
@@ -260,7 +260,7 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step) {
       return (v - v.dot(axis) * axis).norm();
     };
     const double r = std::sqrt(static_cast<double>(cloud_tree.nearest(a.cast<float>()).second));
-    const double zone = 2.0 * r + 0.5 * step;
+    const double zone = zone_factor * r + 0.5 * step;
     const std::vector<int> kids = t.children[ju];
     for (int c : kids) {
       if (c == main) continue;
@@ -595,7 +595,7 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   }
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
-  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing);
+  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor);
   if (o.extend) extend_ends(t, cloud, !o.root.has_value());
   for (int k = 0; k < o.recentre_iterations; ++k) {
     recentre(t, cloud);

@@ -19,7 +19,7 @@ namespace treerecon {
 namespace {
 
 // Measured floors (bench/results/skeleton.md); the target is 0.95 for both.
-constexpr double GRAPH_RECALL = 0.83, GRAPH_PRECISION = 0.82, L1_RECALL = 0.30, L1_PRECISION = 0.40;
+constexpr double GRAPH_RECALL = 0.88, GRAPH_PRECISION = 0.88, L1_RECALL = 0.30, L1_PRECISION = 0.40;
 
 // A modest fixture so the Debug suite stays fast; bench/skeleton_bench.cpp measures 80k points.
 const SyntheticTree& small_tree() {

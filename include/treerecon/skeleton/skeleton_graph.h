@@ -35,9 +35,13 @@ struct FinishOptions {
   double spur_factor = 1.0;
   double spur_steps = 2.5;
   int smooth_iterations = 3;
-  int recentre_iterations = 3;
-  bool straighten = true;
-  bool extend = true;  // moves chain nodes across their tangent to their points' centroid
+  // Rounds moving chain nodes across their tangent to their points' trimmed centroid; off by
+  // default (measured: 0 rounds 0.886 / 0.894 recall / precision on the 80k synthetic tree,
+  // 1 round 0.876 / 0.891).
+  int recentre_iterations = 0;
+  bool straighten = true;    // restart lateral branches on their parent's axis
+  double zone_factor = 3.0;  // branch-base zone: zone_factor x parent radius + step / 2
+  bool extend = true;        // move ends out to the end of their points
 };
 
 // Connects the graph's components by their shortest gaps (Boruvka rounds), takes the minimum
