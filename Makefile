@@ -3,7 +3,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CLI := build/release/apps/treerecon/treerecon
 OUT := out/demo
 
-.PHONY: deps demo test asan bench fuzz format clean
+.PHONY: deps release demo test asan bench fuzz format clean
 
 deps:
 	@bash scripts/setup-deps.sh
@@ -16,10 +16,15 @@ release: deps build/release/build.ninja
 
 demo: release
 	@mkdir -p $(OUT)
-	$(CLI) mesh examples/skeleton_oak.json -o $(OUT)/tree.glb --lod --report $(OUT)/mesh_report.json
-	$(CLI) mesh examples/skeleton_oak.json -o $(OUT)/tree.obj
+	$(CLI) image examples/tree_mask.png -o $(OUT)/tree.glb --species oak --season summer --seed 1 --lod \
+	    --preview $(OUT)/tree_preview.png --volume-out $(OUT)/volume.json --report $(OUT)/image_report.json
+	$(CLI) render $(OUT)/volume.json -o $(OUT)/volume.png --azimuth 30
+	$(CLI) mesh examples/skeleton_oak.json -o $(OUT)/skeleton_oak.glb --lod --report $(OUT)/mesh_report.json
+	$(CLI) clean examples/scan_small.xyz -o $(OUT)/scan_clean.ply --normals --report $(OUT)/clean_report.json
+	$(CLI) skeleton $(OUT)/scan_clean.ply -o $(OUT)/scan_skeleton.ply --report $(OUT)/skeleton_report.json
 	$(CLI) info $(OUT)/tree.glb
-	@echo "demo outputs in $(OUT)/: tree.glb (3 LODs, open in Blender or any glTF viewer), tree.obj + tree.mtl, mesh_report.json"
+	@echo "demo outputs in $(OUT)/: tree.glb (grown from examples/tree_mask.png, 3 LODs) + tree_preview.png," \
+	      "volume.json + volume.png, skeleton_oak.glb, scan_clean.ply, scan_skeleton.ply, *_report.json"
 
 test: deps
 	cmake --preset dev

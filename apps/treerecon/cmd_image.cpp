@@ -1,0 +1,44 @@
+// treerecon image INPUT -o TREE.glb: one photo (or mask) -> volume -> growth -> tree mesh.
+#include <filesystem>
+
+#include "grow_common.h"
+#include "treerecon/image/mask.h"
+#include "treerecon/sdf/volume.h"
+
+namespace treerecon::cli {
+namespace {
+
+const bool registered = register_command(
+    "image", "One photo or silhouette mask -> a grown, textured 3D tree (glTF/OBJ)", [](CLI::App& sub) -> CommandBody {
+      auto a = std::make_shared<GrowArgs>();
+      auto input = std::make_shared<std::string>();
+      auto height = std::make_shared<double>(10.0);
+      auto force_mask = std::make_shared<bool>(false);
+      sub.add_option("input", *input, "Photo (JPEG/PNG) or black-and-white mask PNG (white = tree)")->required();
+      add_grow_options(sub, *a);
+      sub.add_option("--height", *height, "Tree height in metres")->check(CLI::PositiveNumber)->default_val(10.0);
+      sub.add_option("--volume-out", a->volume_out, "Also write the bounding volume (VOLUME.json)");
+      sub.add_flag("--mask", *force_mask, "Treat INPUT as a mask (grey levels >= 50 % are tree)");
+      return [a, input, height, force_mask](Context& ctx) {
+        check_grow_outputs(*a);
+        ctx.progress.begin("image: silhouette");
+        MaskOptions mo;
+        mo.force_mask = *force_mask;
+        MaskResult mr = extract_mask(*input, mo, &ctx.report);
+        for (const auto& w : mr.warnings) ctx.progress.warn(*input + ": " + w);
+        ctx.progress.begin("image: volume");
+        VolumeOptions vo;
+        vo.height_m = *height;
+        Volume v = build_volume(mr.mask, vo, *input, &ctx.report);
+        v.source.path = std::filesystem::path(*input).filename().string();
+        v.source.mode = mr.mode;
+        ctx.progress.end();
+        ctx.report.set("input/mode", mr.mode);
+        ctx.report.set("volume/primitives", v.primitives().size());
+        ctx.report.set("volume/silhouette_complete", v.silhouette_complete);
+        grow_and_write(v, mr.mask, *input, *a, ctx);
+      };
+    });
+
+}  // namespace
+}  // namespace treerecon::cli

@@ -1,0 +1,186 @@
+#include "grow_common.h"
+
+#include <cmath>
+
+#include "treerecon/core/error.h"
+#include "treerecon/core/file.h"
+#include "treerecon/growth/foliage.h"
+#include "treerecon/growth/growth.h"
+#include "treerecon/growth/parameters.h"
+#include "treerecon/growth/preview.h"
+#include "treerecon/growth/splines.h"
+#include "treerecon/io/mesh_io.h"
+#include "treerecon/mesh/tube_mesher.h"
+
+namespace treerecon::cli {
+
+namespace {
+
+// Every `step`-th leaf card (4 vertices, 2 triangles each), scaled up by sqrt(step) about its
+// centre so the crown keeps roughly the same coverage: fewer, larger leaves for distant LODs.
+Mesh thin_foliage(const Mesh& leaves, std::size_t step) {
+  Mesh out = leaves;
+  out.positions.clear();
+  out.normals.clear();
+  out.uvs.clear();
+  out.colors.clear();
+  out.indices.clear();
+  const std::size_t cards = leaves.vertex_count() / 4;
+  const float grow = static_cast<float>(std::sqrt(static_cast<double>(step)));
+  for (std::size_t c = 0; c < cards; c += step) {
+    const std::size_t v0 = 4 * c;
+    Eigen::Vector3f centre = Eigen::Vector3f::Zero();
+    for (std::size_t k = 0; k < 4; ++k) centre += leaves.positions[v0 + k] / 4.0f;
+    const auto base = static_cast<std::uint32_t>(out.positions.size());
+    for (std::size_t k = 0; k < 4; ++k) {
+      out.positions.push_back(centre + grow * (leaves.positions[v0 + k] - centre));
+      if (!leaves.normals.empty()) out.normals.push_back(leaves.normals[v0 + k]);
+      if (!leaves.uvs.empty()) out.uvs.push_back(leaves.uvs[v0 + k]);
+      if (!leaves.colors.empty()) out.colors.push_back(leaves.colors[v0 + k]);
+    }
+    out.indices.insert(out.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+  }
+  for (auto& s : out.submeshes) {
+    s.first_index = 0;
+    s.index_count = static_cast<std::uint32_t>(out.indices.size());
+  }
+  if (out.submeshes.size() > 1) out.submeshes.resize(1);
+  return out;
+}
+
+// The input photo's frame in metres: root at the origin, image rows top-down.
+ViewBox mask_view_box(const Volume& v, const Mask& mask) {
+  const double s = v.scale_m_per_px;
+  ViewBox box;
+  box.x_min = -v.source.axis_px * s;
+  box.x_max = (mask.width - v.source.axis_px) * s;
+  box.y_max = v.source.root_row_px * s;
+  box.y_min = (v.source.root_row_px - mask.height) * s;
+  return box;
+}
+
+}  // namespace
+
+void add_grow_options(CLI::App& sub, GrowArgs& a) {
+  sub.add_option("-o,--output", a.output, "Tree mesh (.glb or .obj; .ply without --lod)")->required();
+  sub.add_option("--species", a.species, "Species preset (oak maple birch pine willow apple acacia) or PARAMS.json")
+      ->default_val("oak");
+  sub.add_option("--season", a.season, "spring, summer, autumn or winter")
+      ->check(CLI::IsMember({"spring", "summer", "autumn", "winter"}))
+      ->default_val("summer");
+  sub.add_option("--seed", a.seed, "Seed: same input and seed, same bytes; other seeds, other individuals")->default_val(1);
+  sub.add_option("--preview", a.preview, "Write a CPU-rendered preview (front and three-quarter views, PNG)");
+  sub.add_option("--splines", a.splines, "Write the branches as splines (SPLINES.json)");
+  sub.add_flag("--lod", a.lod, "Three levels of detail in one file (~100 %, 40 %, 15 % of the bark triangles)");
+  sub.add_option("--leaf-density", a.leaf_density, "Multiply the season's leaf count")
+      ->check(CLI::Range(0.0, 10.0))
+      ->default_val(1.0);
+  sub.add_option("--leaf-size", a.leaf_size, "Multiply the season's leaf size")->check(CLI::Range(0.05, 10.0))->default_val(1.0);
+}
+
+void check_grow_outputs(const GrowArgs& a) {
+  const std::string ext = file_extension(a.output);
+  if (ext != "glb" && ext != "obj" && ext != "ply") {
+    throw InputError(a.output, "unknown output format '." + ext + "' (use .glb or .obj)");
+  }
+  if (a.lod && ext == "ply") throw InputError(a.output, "PLY holds one mesh; write .glb or .obj for --lod");
+  if (!a.preview.empty() && file_extension(a.preview) != "png") throw InputError(a.preview, "--preview must end in .png");
+  if (!a.splines.empty() && file_extension(a.splines) != "json") throw InputError(a.splines, "--splines must end in .json");
+  if (!a.volume_out.empty() && file_extension(a.volume_out) != "json") {
+    throw InputError(a.volume_out, "--volume-out must end in .json");
+  }
+}
+
+void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const std::string& source,
+                    const GrowArgs& a, Context& ctx) {
+  GrowthParameters params;
+  {
+    auto s = ctx.report.stage("parameters");
+    params = load_species(a.species);
+  }
+  const Season season = parse_season(a.season);
+  GrowthVolume gv;
+  gv.distance = [&volume](const Eigen::Vector3d& p) { return volume.distance(p); };
+  gv.bounds = volume.bounds();
+  gv.height = volume.height();
+  gv.trunk_radius = volume.trunk_radius();
+  FoliageOptions fo = foliage_options(params, volume.height());
+  fo.density_scale = a.leaf_density;
+  fo.size_scale = a.leaf_size;
+
+  GrownTree tree;
+  {
+    auto s = ctx.report.stage("growth");
+    ctx.progress.begin("grow: " + a.species + ", " + a.season + ", seed " + std::to_string(a.seed));
+    try {
+      tree = grow_tree(gv, params, fo, season, a.seed, ctx.progress);
+    } catch (const InputError& e) {
+      if (e.file() == "volume") throw InputError(source, e.detail());  // name the user's file
+      throw;
+    }
+    ctx.progress.end();
+  }
+
+  std::vector<Mesh> meshes;
+  {
+    auto s = ctx.report.stage("mesh");
+    ctx.progress.begin("grow: meshing");
+    TubeOptions to;
+    std::vector<Mesh> bark;
+    if (a.lod) {
+      bark = mesh_skeleton_lods(tree.skeleton, to, "tree").meshes;
+    } else {
+      bark.push_back(mesh_skeleton(tree.skeleton, to));
+      bark.back().name = "tree";
+    }
+    const std::size_t thin[] = {1, 3, 8};  // leaf cards kept per LOD: all, a third, an eighth
+    for (std::size_t i = 0; i < bark.size(); ++i) {
+      ctx.report.set("lod/" + std::to_string(i) + "/bark_triangles", bark[i].triangle_count());
+      Mesh m = std::move(bark[i]);
+      if (tree.foliage.triangle_count() > 0) m.append(i == 0 ? tree.foliage : thin_foliage(tree.foliage, thin[i]));
+      ctx.report.set("lod/" + std::to_string(i) + "/name", m.name);
+      ctx.report.set("lod/" + std::to_string(i) + "/triangles", m.triangle_count());
+      meshes.push_back(std::move(m));
+    }
+    ctx.progress.end();
+  }
+
+  {
+    auto s = ctx.report.stage("measure");
+    ctx.report.set("growth/cycles", tree.stats.cycles);
+    ctx.report.set("growth/internodes", tree.stats.internodes);
+    ctx.report.set("growth/shoots", tree.stats.shoots);
+    ctx.report.set("growth/stale_buds", tree.stats.stale_buds);
+    ctx.report.set("growth/dead_buds", tree.stats.dead_buds);
+    ctx.report.set("growth/crowded_buds", tree.stats.crowded_buds);
+    ctx.report.set("growth/pruned_internodes", tree.stats.pruned_internodes);
+    ctx.report.set("growth/internode_cap_reached", tree.stats.internode_cap_reached);
+    ctx.report.set("leaf_cards", tree.leaf_cards);
+    ctx.report.set("skeleton/nodes", tree.skeleton.size());
+    ctx.report.set("skeleton/tips", tree.skeleton.tip_count());
+    ctx.report.set("skeleton/max_order", tree.skeleton.max_order());
+    ctx.report.set("crown/covered_fraction_of_volume", tree.fill.covered_fraction);
+    ctx.report.set("crown/iou_volume", tree.fill.iou);
+    if (mask && volume.scale_m_per_px > 0) {
+      // The finished tree's front orthographic silhouette against the input silhouette.
+      const std::vector<std::uint8_t> tree_px = rasterize_front_silhouette(meshes.front(), mask_view_box(volume, *mask),
+                                                                           mask->width, mask->height);
+      const double iou = silhouette_iou(tree_px, mask->pixels);
+      ctx.report.set("iou_mask", iou);
+      ctx.progress.message("grow: silhouette IoU against the mask " + std::to_string(iou));
+    }
+  }
+
+  {
+    auto s = ctx.report.stage("write");
+    if (!a.volume_out.empty()) save_volume(a.volume_out, volume);
+    if (!a.splines.empty()) write_splines(a.splines, tree.skeleton);
+    if (!a.preview.empty()) write_preview(a.preview, meshes.front());
+    write_meshes(a.output, meshes);
+  }
+  ctx.progress.message("grow: " + std::to_string(tree.stats.internodes) + " internodes, " +
+                       std::to_string(tree.leaf_cards) + " leaf cards, " +
+                       std::to_string(meshes.front().triangle_count()) + " triangles -> " + a.output);
+}
+
+}  // namespace treerecon::cli

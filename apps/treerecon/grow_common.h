@@ -1,0 +1,31 @@
+#pragma once
+// Shared by `treerecon image` and `treerecon grow`: grow a tree in a bounding volume, mesh it
+// (bark by the tube mesher, leaf cards), measure it and write every requested output.
+#include <optional>
+#include <string>
+
+#include "command.h"
+#include "treerecon/image/image.h"
+#include "treerecon/sdf/volume.h"
+
+namespace treerecon::cli {
+
+struct GrowArgs {
+  std::string output;
+  std::string species = "oak";
+  std::string season = "summer";
+  std::uint64_t seed = 1;
+  std::string preview, splines, volume_out;
+  bool lod = false;
+  double leaf_density = 1.0, leaf_size = 1.0;
+};
+
+// Adds the options both commands share to `sub`.
+void add_grow_options(CLI::App& sub, GrowArgs& args);
+// Checks the output names before any work, so a bad name fails fast and writes nothing.
+void check_grow_outputs(const GrowArgs& args);
+// `mask`: the input silhouette when there is one (the IoU target is measured against it).
+void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const std::string& source,
+                    const GrowArgs& args, Context& ctx);
+
+}  // namespace treerecon::cli
