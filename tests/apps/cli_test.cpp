@@ -120,8 +120,12 @@ TEST(Cli, EveryBadInputGivesOneClearError) {
   for (const auto& entry : fs::directory_iterator(test::fixture("bad"))) {
     const std::string path = entry.path().string();
     if (entry.path().filename() == "README.md") continue;
-    const bool skeleton = entry.path().extension() == ".json" || path.find("skeleton_") != std::string::npos;
-    const std::string cmd = skeleton ? "--quiet mesh " + path + " -o " + (dir / "out.glb").string() : "--quiet info " + path;
+    const std::string name = entry.path().filename().string();
+    const bool growth = name.rfind("growth_", 0) == 0;
+    const bool skeleton = !growth && (entry.path().extension() == ".json" || name.rfind("skeleton_", 0) == 0);
+    std::string cmd = "--quiet info " + path;
+    if (skeleton) cmd = "--quiet mesh " + path + " -o " + (dir / "out.glb").string();
+    if (growth) cmd = "--quiet image " + examples("tree_mask.png") + " -o " + (dir / "out.glb").string() + " --species " + path;
     const auto r = run_cli(cmd);
     EXPECT_EQ(r.exit_code, 1) << cmd << "\n" << r.err;
     EXPECT_EQ(r.err.rfind("error: " + path + ": ", 0), 0u) << cmd << "\n" << r.err;

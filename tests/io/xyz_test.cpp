@@ -155,7 +155,7 @@ TEST(Xyz, GeoreferencedWritesWorldCoordinates) {
 TEST(Xyz, WriteUnknownExtension) {
   PointCloud c;
   c.positions() = {{1, 2, 3}};
-  EXPECT_THROW(write_point_cloud((test::temp_dir() / "c.las").string(), c), InputError);
+  EXPECT_THROW(write_point_cloud((test::temp_dir() / "c.e57").string(), c), InputError);
 }
 
 struct SharedXyz {
