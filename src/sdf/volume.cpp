@@ -330,18 +330,33 @@ double Volume::raw_distance(double x, double y, double z) const {
   if (!(fx >= 0 && fy >= 0 && fx < g_n_[0] && fy < g_n_[1] && fz < g_n_[2])) return raw_distance_scan(x, y, z);
   const std::size_t cell = (static_cast<std::size_t>(fy) * static_cast<std::size_t>(g_n_[2]) + static_cast<std::size_t>(fz)) *
                                static_cast<std::size_t>(g_n_[0]) + static_cast<std::size_t>(fx);
-  double d1 = kInf, d2 = kInf;
-  const Candidate* c = cand_.data() + cell_first_[cell];
+  const Candidate* const first = cand_.data() + cell_first_[cell];
   const Candidate* const end = cand_.data() + cell_first_[cell + 1];
-  for (; c != end; ++c) {
-    // Sorted by lower bound: nothing further can reach min(d2, d1 + k).
-    if (static_cast<double>(c->lb) >= std::min(d2, d1 + blend_)) break;
-    // The two smallest so far, branch free.
-    const double v = primitive_distance(c->i, x, y, z);
-    d2 = std::min(d2, std::max(d1, v));
-    d1 = std::min(d1, v);
+  const auto nearest_two = [&](auto&& eval) {
+    double d1 = kInf, d2 = kInf;
+    for (const Candidate* c = first; c != end; ++c) {
+      // Sorted by lower bound: nothing further can reach min(d2, d1 + k).
+      if (static_cast<double>(c->lb) >= std::min(d2, d1 + blend_)) break;
+      // The two smallest so far, branch free.
+      const double v = eval(c->i);
+      d2 = std::min(d2, std::max(d1, v));
+      d1 = std::min(d1, v);
+    }
+    return d2 == kInf ? d1 : smin(d1, d2, blend_);
+  };
+  if (kind_ == PrimitiveKind::Cylinder) {
+    // The common kind inlined (same formula as primitive_distance).
+    const double z2 = z * z;
+    return nearest_two([&](std::uint32_t i) {
+      const Derived& d = derived_[i];
+      const double dx = x - d.c;
+      const double qx = std::sqrt(dx * dx + z2) - d.a;
+      const double qy = std::abs(y - d.ym) - d.hh;
+      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
+      return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
+    });
   }
-  return d2 == kInf ? d1 : smin(d1, d2, blend_);
+  return nearest_two([&](std::uint32_t i) { return primitive_distance(i, x, y, z); });
 }
 
 double Volume::raw_distance_scan(double x, double y, double z) const {
