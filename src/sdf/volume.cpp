@@ -332,11 +332,19 @@ double Volume::raw_distance(double x, double y, double z) const {
                                static_cast<std::size_t>(g_n_[0]) + static_cast<std::size_t>(fx);
   const Candidate* const first = cand_.data() + cell_first_[cell];
   const Candidate* const end = cand_.data() + cell_first_[cell + 1];
+  const double rho = std::sqrt(x * x + z * z);
   const auto nearest_two = [&](auto&& eval) {
     double d1 = kInf, d2 = kInf;
     for (const Candidate* c = first; c != end; ++c) {
       // Sorted by lower bound: nothing further can reach min(d2, d1 + k).
-      if (static_cast<double>(c->lb) >= std::min(d2, d1 + blend_)) break;
+      const double t = std::min(d2, d1 + blend_);
+      if (static_cast<double>(c->lb) >= t) break;
+      // The query's own bound from the primitive's bounding cylinder around the axis (tight
+      // far from the volume, where the cell's bound is loose): skip without the square roots.
+      const Derived& d = derived_[c->i];
+      const double gy = std::max({d.ylo - y, y - d.yhi, 0.0}), gr = std::max(rho - reach_of_[c->i], 0.0);
+      const double lb2 = gy * gy + gr * gr;
+      if (lb2 > 0 && (t < 0 || lb2 >= t * t)) continue;
       // The two smallest so far, branch free.
       const double v = eval(c->i);
       d2 = std::min(d2, std::max(d1, v));
