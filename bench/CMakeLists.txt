@@ -5,6 +5,7 @@ foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE ${modules} benchmark::benchmark benchmark::benchmark_main)
-  target_compile_definitions(${name} PRIVATE TREERECON_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+  target_compile_definitions(${name} PRIVATE TREERECON_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+                                             TREERECON_CLI="$<TARGET_FILE:treerecon>")
   treerecon_warnings(${name})
 endforeach()

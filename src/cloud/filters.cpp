@@ -11,6 +11,7 @@
 #include <tbb/parallel_sort.h>
 
 #include "treerecon/core/error.h"
+#include "treerecon/core/union_find.h"
 #include "treerecon/core/random.h"
 
 namespace treerecon {
@@ -139,27 +140,6 @@ std::size_t radius_outlier_mask(const KdTree& tree, double radius, std::size_t m
   }
   return removed;
 }
-
-namespace {
-struct UnionFind {
-  std::vector<std::uint32_t> parent;
-  explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-  void unite(std::uint32_t a, std::uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a < b) std::swap(a, b);
-    parent[a] = b;  // smaller index becomes the root: deterministic
-  }
-};
-}  // namespace
 
 std::vector<std::int32_t> cluster_labels(const KdTree& tree, double link_distance, const std::vector<bool>& keep) {
   const std::size_t n = tree.size();

@@ -10,29 +10,12 @@
 #include <tbb/parallel_for.h>
 
 #include "treerecon/core/error.h"
+#include "treerecon/core/union_find.h"
 
 namespace treerecon {
 
 namespace {
 
-struct Dsu {
-  std::vector<std::uint32_t> p;
-  explicit Dsu(std::size_t n) : p(n) { std::iota(p.begin(), p.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (p[x] != x) {
-      p[x] = p[p[x]];
-      x = p[x];
-    }
-    return x;
-  }
-  void unite(std::uint32_t a, std::uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a > b) std::swap(a, b);
-    p[b] = a;
-  }
-};
 
 }  // namespace
 
@@ -87,7 +70,7 @@ SkeletonGraph graph_skeleton(const std::vector<Eigen::Vector3f>& pts, const KdTr
   auto len = [&](std::uint32_t a, std::uint32_t b) { return static_cast<double>((pts[a] - pts[b]).norm()); };
 
   // Components of the point graph.
-  Dsu comp(n);
+  UnionFind comp(n);
   for (const auto& [a, b] : edges) comp.unite(a, b);
   std::vector<std::uint32_t> label(n);
   std::vector<std::size_t> comp_size(n, 0);
@@ -185,7 +168,7 @@ SkeletonGraph graph_skeleton(const std::vector<Eigen::Vector3f>& pts, const KdTr
   for (std::size_t i = 0; i < n; ++i) {
     if (std::isfinite(dist[i])) bin[i] = static_cast<std::int64_t>(std::floor(dist[i] / w));
   }
-  Dsu cl(n);
+  UnionFind cl(n);
   for (const auto& [a, b] : cluster_edges) {
     if (bin[a] >= 0 && bin[a] == bin[b]) cl.unite(a, b);
   }

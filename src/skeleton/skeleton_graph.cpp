@@ -10,30 +10,12 @@
 #include <tbb/parallel_for.h>
 
 #include "treerecon/core/error.h"
+#include "treerecon/core/union_find.h"
 
 namespace treerecon {
 
 namespace {
 
-struct UnionFind {
-  std::vector<int> p;
-  explicit UnionFind(std::size_t n) : p(n) { std::iota(p.begin(), p.end(), 0); }
-  int find(int x) {
-    while (p[static_cast<std::size_t>(x)] != x) {
-      p[static_cast<std::size_t>(x)] = p[static_cast<std::size_t>(p[static_cast<std::size_t>(x)])];
-      x = p[static_cast<std::size_t>(x)];
-    }
-    return x;
-  }
-  bool unite(int a, int b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return false;
-    if (a > b) std::swap(a, b);
-    p[static_cast<std::size_t>(b)] = a;  // smaller id wins: deterministic
-    return true;
-  }
-};
 
 // A rooted tree under construction (nodes can be removed).
 struct Tree {
@@ -76,10 +58,10 @@ struct Tree {
 void connect_components(const std::vector<Eigen::Vector3d>& nodes, std::vector<SkeletonGraph::Edge>& edges) {
   const int n = static_cast<int>(nodes.size());
   UnionFind uf(nodes.size());
-  for (const auto& e : edges) uf.unite(e.a, e.b);
+  for (const auto& e : edges) uf.unite(static_cast<std::uint32_t>(e.a), static_cast<std::uint32_t>(e.b));
   for (;;) {
     std::vector<int> comp(nodes.size());
-    for (int i = 0; i < n; ++i) comp[static_cast<std::size_t>(i)] = uf.find(i);
+    for (int i = 0; i < n; ++i) comp[static_cast<std::size_t>(i)] = static_cast<int>(uf.find(static_cast<std::uint32_t>(i)));
     struct Best {
       double d = std::numeric_limits<double>::infinity();
       int a = -1, b = -1;
@@ -107,7 +89,7 @@ void connect_components(const std::vector<Eigen::Vector3d>& nodes, std::vector<S
     if (!several) return;
     for (const auto& b : best) {
       if (b.a < 0) continue;
-      if (uf.unite(b.a, b.b)) edges.push_back({b.a, b.b, std::sqrt(b.d)});
+      if (uf.unite(static_cast<std::uint32_t>(b.a), static_cast<std::uint32_t>(b.b))) edges.push_back({b.a, b.b, std::sqrt(b.d)});
     }
   }
 }
