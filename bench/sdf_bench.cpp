@@ -42,7 +42,7 @@ void BM_SdfEval(benchmark::State& state) {
   }
   state.counters["evals_per_s"] = benchmark::Counter(static_cast<double>(pts.size()) * state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_SdfEval)->Arg(1)->Arg(2)->MeasureProcessCPUTime()->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SdfEval)->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 void BM_SphereTrace(benchmark::State& state) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 2);
@@ -60,7 +60,7 @@ void BM_SphereTrace(benchmark::State& state) {
   state.counters["rays_per_s"] = benchmark::Counter(static_cast<double>(rays), benchmark::Counter::kIsRate);
   state.counters["steps_per_ray"] = static_cast<double>(steps) / static_cast<double>(rays);
 }
-BENCHMARK(BM_SphereTrace)->Arg(0)->Arg(1)->MeasureProcessCPUTime()->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SphereTrace)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // A shared photo resized to 1024 x 1024, through the whole pipeline to a saved VOLUME.json.
 void BM_PhotoToVolume(benchmark::State& state) {

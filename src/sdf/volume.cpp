@@ -26,28 +26,6 @@ inline double smin(double a, double b, double k) {
   const double h = std::max(k - std::abs(a - b), 0.0) / k;
   return std::min(a, b) - h * h * k * 0.25;
 }
-
-// sin(x) by Cody-Waite reduction modulo pi (Cephes' three-part constant, so n * kPi1 is exact)
-// and the Taylor series on [-pi/2, pi/2] up to x^17 (truncation < 5e-14); std::sin beyond
-// |x| = 1e6. About 4x cheaper than glibc's sin, which dominated the disturbance.
-inline double fast_sin(double x) {
-  if (!(std::abs(x) <= 1e6)) return std::sin(x);
-  constexpr double kPi1 = 3.14159250259399414062, kPi2 = 1.50995788317231927067e-7, kPi3 = 1.07806057163162381058e-14;
-  constexpr double kRound = 6755399441055744.0;  // 1.5 * 2^52: adding and subtracting rounds to an integer
-  const double n = (x * (1.0 / M_PI) + kRound) - kRound;
-  const double r = ((x - n * kPi1) - n * kPi2) - n * kPi3;
-  const double r2 = r * r;
-  double p = 1.0 / 355687428096000.0;  // 1/17!
-  p = p * r2 - 1.0 / 1307674368000.0;
-  p = p * r2 + 1.0 / 6227020800.0;
-  p = p * r2 - 1.0 / 39916800.0;
-  p = p * r2 + 1.0 / 362880.0;
-  p = p * r2 - 1.0 / 5040.0;
-  p = p * r2 + 1.0 / 120.0;
-  p = p * r2 - 1.0 / 6.0;
-  const double s = r + r * r2 * p;
-  return (static_cast<std::int64_t>(n) & 1) ? -s : s;
-}
 }  // namespace
 
 std::string to_string(PrimitiveKind kind) {
@@ -143,7 +121,6 @@ void Volume::prepare(const std::string& where) {
     const double grad_m = 0.5 * k;  // |grad of 0.5 + 0.5 mean(sin)| <= 0.5 k
     lip_ = 1.0 + asymmetry_.amplitude * (1.0 + asym_s_ * grad_m);
   }
-  build_grid();
 }
 
 std::vector<std::array<double, 4>> Volume::waves() const {
@@ -176,198 +153,7 @@ double Volume::primitive_distance(std::size_t i, double x, double y, double z) c
   return kInf;
 }
 
-// Interval bounds of one primitive's distance over an axis-aligned box [lo, hi] with lo.z >= 0
-// (every kind is symmetric in z). Each distance formula is monotone in its q components, so
-// the bounds of q give the bounds of the distance (interval arithmetic, exact up to rounding).
-void Volume::primitive_bounds(std::size_t i, const double lo[3], const double hi[3], double& dl, double& du) const {
-  const Derived& d = derived_[i];
-  const auto f2 = [](double qx, double qy) {
-    return std::min(std::max(qx, qy), 0.0) + std::sqrt(std::max(qx, 0.0) * std::max(qx, 0.0) + std::max(qy, 0.0) * std::max(qy, 0.0));
-  };
-  // |x - c| and |y - ym| over the box.
-  const double ax_lo = std::max({lo[0] - d.c, 0.0, d.c - hi[0]}), ax_hi = std::max(std::abs(lo[0] - d.c), std::abs(hi[0] - d.c));
-  const double ay_lo = std::max({lo[1] - d.ym, 0.0, d.ym - hi[1]}), ay_hi = std::max(std::abs(lo[1] - d.ym), std::abs(hi[1] - d.ym));
-  switch (kind_) {
-    case PrimitiveKind::Cylinder:
-      dl = f2(std::sqrt(ax_lo * ax_lo + lo[2] * lo[2]) - d.a, ay_lo - d.hh);
-      du = f2(std::sqrt(ax_hi * ax_hi + hi[2] * hi[2]) - d.a, ay_hi - d.hh);
-      return;
-    case PrimitiveKind::Sphere:
-      dl = std::sqrt(ax_lo * ax_lo + ay_lo * ay_lo + lo[2] * lo[2]) - d.a;
-      du = std::sqrt(ax_hi * ax_hi + ay_hi * ay_hi + hi[2] * hi[2]) - d.a;
-      return;
-    case PrimitiveKind::Box: {
-      const auto f3 = [](double qx, double qy, double qz) {
-        const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
-        return std::min(std::max(qx, std::max(qy, qz)), 0.0) + std::sqrt(ox * ox + oy * oy + oz * oz);
-      };
-      dl = f3(ax_lo - d.a, ay_lo - d.hh, lo[2] - d.a);
-      du = f3(ax_hi - d.a, ay_hi - d.hh, hi[2] - d.a);
-      return;
-    }
-  }
-  dl = -kInf;
-  du = kInf;
-}
-
-// A primitive whose lower bound over a cell reaches (least upper bound + blend) is never among
-// the primitives that change smin there: the nearest one is within the least upper bound, and
-// smin(d1, d2) = d1 once d2 >= d1 + k. Candidates are found per block of kGridBlock^3 cells
-// first (a block's candidates include those of its cells), so building costs O(cells x local
-// candidates), not O(cells x primitives).
-void Volume::build_grid() {
-  constexpr int kGridBlock = 4;
-  // ~32k cells: measured best for 100 primitives (finer grids lose more to cache misses than
-  // they save in candidates; coarser ones evaluate more candidates).
-  constexpr double kTargetCells = 1 << 15;
-  cand_.clear();
-  cell_first_.clear();
-  const Aabb3d b = bounds();
-  const double margin = 0.25 * b.sizes().maxCoeff();
-  const double lo[3] = {b.min().x() - margin, b.min().y() - margin, 0.0};
-  const double hi[3] = {b.max().x() + margin, b.max().y() + margin, std::max(-b.min().z(), b.max().z()) + margin};
-  const double vol = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
-  if (!(vol > 0) || !std::isfinite(vol)) return;
-  const double h = std::cbrt(vol / kTargetCells);
-  for (int a = 0; a < 3; ++a) {
-    g_n_[a] = std::clamp(static_cast<int>(std::ceil((hi[a] - lo[a]) / h)), 1, 1024);
-    g_lo_[a] = lo[a];
-    g_inv_[a] = g_n_[a] / (hi[a] - lo[a]);
-  }
-  const auto cell_box = [&](int ix, int iy, int iz, int span, double clo[3], double chi[3]) {
-    const int idx[3] = {ix, iy, iz};
-    for (int a = 0; a < 3; ++a) {
-      const double w = (hi[a] - lo[a]) / g_n_[a];
-      clo[a] = lo[a] + w * idx[a];
-      chi[a] = std::min(hi[a], lo[a] + w * (idx[a] + span));
-      // Widen by a hair so the query's cell rounding can never fall outside its box.
-      const double eps = 1e-9 * (1.0 + std::abs(clo[a]) + std::abs(chi[a]));
-      clo[a] -= eps;
-      chi[a] += eps;
-    }
-    clo[2] = std::max(clo[2], 0.0);
-  };
-  const auto slack = [](double v) { return 1e-9 * (1.0 + std::abs(v)); };
-  const std::size_t n = derived_.size();
-  std::vector<double> dl(n), du(n);  // per primitive, for the block stage
-  // Candidates of each block.
-  const int nb[3] = {(g_n_[0] + kGridBlock - 1) / kGridBlock, (g_n_[1] + kGridBlock - 1) / kGridBlock,
-                     (g_n_[2] + kGridBlock - 1) / kGridBlock};
-  std::vector<std::vector<std::uint32_t>> block_cand(static_cast<std::size_t>(nb[0]) * nb[1] * nb[2]);
-  for (int by = 0; by < nb[1]; ++by)
-    for (int bz = 0; bz < nb[2]; ++bz)
-      for (int bx = 0; bx < nb[0]; ++bx) {
-        double clo[3], chi[3];
-        cell_box(bx * kGridBlock, by * kGridBlock, bz * kGridBlock, kGridBlock, clo, chi);
-        double ub = kInf;
-        for (std::size_t i = 0; i < n; ++i) {
-          primitive_bounds(i, clo, chi, dl[i], du[i]);
-          ub = std::min(ub, du[i]);
-        }
-        const double t = ub + slack(ub) + blend_;
-        auto& list = block_cand[(static_cast<std::size_t>(by) * nb[2] + bz) * nb[0] + bx];
-        for (std::size_t i = 0; i < n; ++i)
-          if (dl[i] - slack(dl[i]) < t) list.push_back(static_cast<std::uint32_t>(i));
-      }
-  // Candidates of each cell, sorted by their lower bound, cells in (y, z, x) order. Rows of
-  // cells are independent (built in parallel, concatenated in order: deterministic).
-  struct Row {
-    std::vector<Candidate> cand;
-    std::vector<std::uint32_t> count;
-  };
-  std::vector<Row> rows(static_cast<std::size_t>(g_n_[1]));
-  tbb::parallel_for(0, g_n_[1], [&](int iy) {
-    Row& row = rows[static_cast<std::size_t>(iy)];
-    std::vector<double> cl, cu;
-    std::vector<Candidate> local;
-    for (int iz = 0; iz < g_n_[2]; ++iz)
-      for (int ix = 0; ix < g_n_[0]; ++ix) {
-        const auto& list =
-            block_cand[(static_cast<std::size_t>(iy / kGridBlock) * nb[2] + iz / kGridBlock) * nb[0] + ix / kGridBlock];
-        cl.resize(list.size());
-        cu.resize(list.size());
-        double clo[3], chi[3];
-        cell_box(ix, iy, iz, 1, clo, chi);
-        double ub = kInf;
-        for (std::size_t k = 0; k < list.size(); ++k) {
-          primitive_bounds(list[k], clo, chi, cl[k], cu[k]);
-          ub = std::min(ub, cu[k]);
-        }
-        const double t = ub + slack(ub) + blend_;
-        local.clear();
-        for (std::size_t k = 0; k < list.size(); ++k) {
-          const double l = cl[k] - slack(cl[k]);
-          if (l >= t) continue;
-          // Round the bound down to float so it stays a lower bound.
-          float lf = static_cast<float>(l);
-          if (static_cast<double>(lf) > l) lf = std::nextafter(lf, -std::numeric_limits<float>::infinity());
-          local.push_back({lf, list[k]});
-        }
-        std::sort(local.begin(), local.end(), [](const Candidate& p, const Candidate& q) {
-          return p.lb < q.lb || (p.lb == q.lb && p.i < q.i);
-        });
-        row.count.push_back(static_cast<std::uint32_t>(local.size()));
-        row.cand.insert(row.cand.end(), local.begin(), local.end());
-      }
-  });
-  const std::size_t cells = static_cast<std::size_t>(g_n_[0]) * g_n_[1] * g_n_[2];
-  cell_first_.reserve(cells + 1);
-  for (const Row& row : rows) {
-    std::uint32_t first = static_cast<std::uint32_t>(cand_.size());
-    for (const std::uint32_t c : row.count) {
-      cell_first_.push_back(first);
-      first += c;
-    }
-    cand_.insert(cand_.end(), row.cand.begin(), row.cand.end());
-  }
-  cell_first_.push_back(static_cast<std::uint32_t>(cand_.size()));
-}
-
 double Volume::raw_distance(double x, double y, double z) const {
-  const double az = std::abs(z);
-  const double fx = (x - g_lo_[0]) * g_inv_[0], fy = (y - g_lo_[1]) * g_inv_[1], fz = az * g_inv_[2];
-  // Outside the grid (or NaN): the scan over the height-ordered stack.
-  if (!(fx >= 0 && fy >= 0 && fx < g_n_[0] && fy < g_n_[1] && fz < g_n_[2])) return raw_distance_scan(x, y, z);
-  const std::size_t cell = (static_cast<std::size_t>(fy) * static_cast<std::size_t>(g_n_[2]) + static_cast<std::size_t>(fz)) *
-                               static_cast<std::size_t>(g_n_[0]) + static_cast<std::size_t>(fx);
-  const Candidate* const first = cand_.data() + cell_first_[cell];
-  const Candidate* const end = cand_.data() + cell_first_[cell + 1];
-  const double rho = std::sqrt(x * x + z * z);
-  const auto nearest_two = [&](auto&& eval) {
-    double d1 = kInf, d2 = kInf;
-    for (const Candidate* c = first; c != end; ++c) {
-      // Sorted by lower bound: nothing further can reach min(d2, d1 + k).
-      const double t = std::min(d2, d1 + blend_);
-      if (static_cast<double>(c->lb) >= t) break;
-      // The query's own bound from the primitive's bounding cylinder around the axis (tight
-      // far from the volume, where the cell's bound is loose): skip without the square roots.
-      const Derived& d = derived_[c->i];
-      const double gy = std::max({d.ylo - y, y - d.yhi, 0.0}), gr = std::max(rho - reach_of_[c->i], 0.0);
-      const double lb2 = gy * gy + gr * gr;
-      if (lb2 > 0 && (t < 0 || lb2 >= t * t)) continue;
-      // The two smallest so far, branch free.
-      const double v = eval(c->i);
-      d2 = std::min(d2, std::max(d1, v));
-      d1 = std::min(d1, v);
-    }
-    return d2 == kInf ? d1 : smin(d1, d2, blend_);
-  };
-  if (kind_ == PrimitiveKind::Cylinder) {
-    // The common kind inlined (same formula as primitive_distance).
-    const double z2 = z * z;
-    return nearest_two([&](std::uint32_t i) {
-      const Derived& d = derived_[i];
-      const double dx = x - d.c;
-      const double qx = std::sqrt(dx * dx + z2) - d.a;
-      const double qy = std::abs(y - d.ym) - d.hh;
-      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
-      return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
-    });
-  }
-  return nearest_two([&](std::uint32_t i) { return primitive_distance(i, x, y, z); });
-}
-
-double Volume::raw_distance_scan(double x, double y, double z) const {
   // The nearest primitive and, if it is within the blend radius k of it, the second nearest:
   // smin(d1, d2) = d1 when d2 >= d1 + k, so primitives whose lower bound (from their bounding
   // cylinder around the axis) reaches min(d2, d1 + k) cannot change the result. Primitives are
@@ -414,7 +200,7 @@ double Volume::distance(const Eigen::Vector3d& p) const {
   const double f = raw_distance(p.x(), p.y(), p.z());
   if (waves_.empty()) return f;
   double m = 0;
-  for (const auto& w : waves_) m += fast_sin(w.kx * p.x() + w.ky * p.y() + w.kz * p.z() + w.phase);
+  for (const auto& w : waves_) m += std::sin(w.kx * p.x() + w.ky * p.y() + w.kz * p.z() + w.phase);
   m = 0.5 + 0.5 * m / static_cast<double>(waves_.size());
   const double P = asymmetry_.amplitude * std::min(std::abs(p.z()), asym_s_) * m;
   return (f + P) / lip_;

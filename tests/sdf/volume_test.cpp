@@ -113,51 +113,6 @@ TEST(Volume, AcceleratedSearchEqualsBruteForce) {
   }
 }
 
-// Every kind, with and without blend and disturbance, inside and outside the candidate grid
-// (which covers the bounds + 25 %): equal to the formula over all primitives, with std::sin.
-TEST(Volume, CandidateGridEqualsBruteForceForAllKinds) {
-  const auto prims = stack(60);
-  for (const PrimitiveKind kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box})
-    for (const double k : {0.0, 0.06})
-      for (const double amp : {0.0, 0.2}) {
-        const Volume v(prims, kind, k, {3, amp});
-        Rng rng(11);
-        for (int i = 0; i < 600; ++i) {
-          const Eigen::Vector3d p = random_point(rng, v.bounds(), i % 3 == 0 ? 4.0 : 0.3);
-          std::vector<double> d;
-          for (const auto& q : prims) {
-            const double c = 0.5 * (q.right - q.left), a = 0.5 * (q.right + q.left), ym = 0.5 * (q.y0 + q.y1),
-                         hh = 0.5 * (q.y1 - q.y0);
-            const double dx = p.x() - c, dy = p.y() - ym;
-            if (kind == PrimitiveKind::Cylinder) {
-              const double qx = std::hypot(dx, p.z()) - a, qy = std::abs(dy) - hh;
-              d.push_back(std::min(std::max(qx, qy), 0.0) + std::hypot(std::max(qx, 0.0), std::max(qy, 0.0)));
-            } else if (kind == PrimitiveKind::Sphere) {
-              d.push_back(std::sqrt(dx * dx + dy * dy + p.z() * p.z()) - a);
-            } else {
-              const double qx = std::abs(dx) - a, qy = std::abs(dy) - hh, qz = std::abs(p.z()) - a;
-              const Eigen::Vector3d o(std::max(qx, 0.0), std::max(qy, 0.0), std::max(qz, 0.0));
-              d.push_back(std::min(std::max({qx, qy, qz}), 0.0) + o.norm());
-            }
-          }
-          std::sort(d.begin(), d.end());
-          double f = d[0];
-          if (k > 0) {
-            const double h = std::max(k - std::abs(d[0] - d[1]), 0.0) / k;
-            f = d[0] - h * h * k * 0.25;
-          }
-          if (amp > 0) {
-            double m = 0;
-            const auto waves = v.waves();
-            for (const auto& w : waves) m += std::sin(w[0] * p.x() + w[1] * p.y() + w[2] * p.z() + w[3]);
-            m = 0.5 + 0.5 * m / static_cast<double>(waves.size());
-            f = (f + amp * std::min(std::abs(p.z()), v.asymmetry_reach()) * m) / v.lipschitz_scale();
-          }
-          ASSERT_NEAR(v.distance(p), f, 1e-12) << to_string(kind) << " k " << k << " amp " << amp << " at " << p.transpose();
-        }
-      }
-}
-
 TEST(Volume, BatchEqualsSingle) {
   const Volume v(stack(100), PrimitiveKind::Cylinder, 0.05, {2, 0.1});
   Rng rng(4);

@@ -103,9 +103,6 @@ class Volume {
  private:
   void prepare(const std::string& where);
   double raw_distance(double x, double y, double z) const;
-  double raw_distance_scan(double x, double y, double z) const;
-  void build_grid();
-  void primitive_bounds(std::size_t i, const double lo[3], const double hi[3], double& dl, double& du) const;
   double primitive_distance(std::size_t i, double x, double y, double z) const;
 
   std::vector<VolumePrimitive> primitives_;
@@ -132,17 +129,6 @@ class Volume {
   };
   std::vector<Wave> waves_;
   double asym_s_ = 0;
-  // Candidate grid over (x, |z|, y) covering the bounds with a margin (exact pruning): per cell,
-  // the primitives whose lower bound over the cell is below (least upper bound + blend), i.e.
-  // the only ones that can be among the two nearest that matter for smin, by increasing bound.
-  struct Candidate {
-    float lb;  // lower bound of the primitive's distance over the cell (rounded down)
-    std::uint32_t i;
-  };
-  std::vector<Candidate> cand_;
-  std::vector<std::uint32_t> cell_first_;  // per cell, into cand_; size cells + 1
-  double g_lo_[3] = {0, 0, 0}, g_inv_[3] = {0, 0, 0};
-  int g_n_[3] = {0, 0, 0};
 };
 
 void save_volume(const std::string& path, const Volume& volume);
