@@ -75,14 +75,14 @@ def make_scan(path):
     cylinder((-0.5, -0.2, 3.8), (-0.9, 0.2, 4.4), 0.03, 400)
     # Ground: a 2.5 m square sloping 8 degrees, with the trunk standing on it.
     slope = math.tan(math.radians(8))
-    for _ in range(2500):
+    for _ in range(9000):
         x, y = rng.uniform(-1.25, 1.25), rng.uniform(-1.25, 1.25)
         pts.append([x, y, slope * x + rng.gauss(0, 0.003)])
     # Stray outliers (flying pixels).
     for _ in range(40):
         pts.append([rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(0.5, 5)])
     with open(path, "w") as f:
-        f.write("// simulated scan for the treerecon examples: x y z (metres, Z up)\n")
+        f.write("# simulated scan for the treerecon examples (metres, Z up)\n//X Y Z\n")
         for p in pts:
             f.write("%.4f %.4f %.4f\n" % tuple(p))
 
