@@ -153,10 +153,10 @@ std::vector<Branch> Skeleton::axes() const {
     int order;
     int parent_branch;
   };
-  std::vector<Start> todo{{root_, -1, 0, -1}};
-  while (!todo.empty()) {
-    const Start s = todo.back();
-    todo.pop_back();
+  std::vector<Start> pending{{root_, -1, 0, -1}};
+  while (!pending.empty()) {
+    const Start s = pending.back();
+    pending.pop_back();
     Branch b;
     b.order = s.order;
     b.parent_branch = s.parent_branch;
@@ -168,7 +168,7 @@ std::vector<Branch> Skeleton::axes() const {
     while (!node(cur).children.empty()) {
       const int next = main_child(cur);
       for (int c : node(cur).children) {
-        if (c != next) todo.push_back({cur, c, s.order + 1, index});
+        if (c != next) pending.push_back({cur, c, s.order + 1, index});
       }
       b.nodes.push_back(next);
       cur = next;
@@ -191,7 +191,7 @@ std::vector<Branch> Skeleton::branches() const {
     int child;
     int parent_branch;
   };
-  std::vector<Start> todo;
+  std::vector<Start> pending;
   if (node(root_).children.empty()) {
     Branch b;
     b.nodes = {root_};
@@ -199,11 +199,11 @@ std::vector<Branch> Skeleton::branches() const {
     return result;
   }
   for (auto it = node(root_).children.rbegin(); it != node(root_).children.rend(); ++it) {
-    todo.push_back({root_, *it, -1});
+    pending.push_back({root_, *it, -1});
   }
-  while (!todo.empty()) {
-    const Start s = todo.back();
-    todo.pop_back();
+  while (!pending.empty()) {
+    const Start s = pending.back();
+    pending.pop_back();
     Branch b;
     b.parent_branch = s.parent_branch;
     b.order = edge_order[static_cast<std::size_t>(s.child)];
@@ -216,7 +216,7 @@ std::vector<Branch> Skeleton::branches() const {
     const int index = static_cast<int>(result.size());
     result.push_back(std::move(b));
     const auto& ch = node(cur).children;
-    for (auto it = ch.rbegin(); it != ch.rend(); ++it) todo.push_back({cur, *it, index});
+    for (auto it = ch.rbegin(); it != ch.rend(); ++it) pending.push_back({cur, *it, index});
   }
   return result;
 }
