@@ -16,12 +16,12 @@ namespace {
 
 using namespace treerecon;
 
-const SyntheticTree& tree80k() {
-  static const SyntheticTree t = [] {
-    SyntheticTreeOptions o;
+const SyntheticAxisTree& tree80k() {
+  static const SyntheticAxisTree t = [] {
+    SyntheticAxisTreeOptions o;
     o.points = 80000;
     o.seed = 11;
-    return make_synthetic_tree(o);
+    return make_synthetic_axis_tree(o);
   }();
   return t;
 }

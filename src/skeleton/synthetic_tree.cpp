@@ -19,7 +19,7 @@ void basis(const Eigen::Vector3d& d, Eigen::Vector3d& u, Eigen::Vector3d& v) {
 
 }  // namespace
 
-SyntheticTree make_synthetic_tree(const SyntheticTreeOptions& o) {
+SyntheticAxisTree make_synthetic_axis_tree(const SyntheticAxisTreeOptions& o) {
   constexpr double pi = std::numbers::pi;
   std::vector<AxisSegment> cyl;  // relative to the trunk base
   const double h = o.trunk_height;
@@ -67,7 +67,7 @@ SyntheticTree make_synthetic_tree(const SyntheticTreeOptions& o) {
   };
 
   Rng rng(o.seed);
-  SyntheticTree out;
+  SyntheticAxisTree out;
   out.cloud.set_origin(o.origin);
   out.cloud.reserve(o.points);
   while (out.cloud.size() < o.points) {

@@ -22,13 +22,13 @@ namespace {
 constexpr double GRAPH_RECALL = 0.88, GRAPH_PRECISION = 0.88, L1_RECALL = 0.30, L1_PRECISION = 0.40;
 
 // A modest fixture so the Debug suite stays fast; bench/skeleton_bench.cpp measures 80k points.
-const SyntheticTree& small_tree() {
-  static const SyntheticTree t = [] {
-    SyntheticTreeOptions o;
+const SyntheticAxisTree& small_tree() {
+  static const SyntheticAxisTree t = [] {
+    SyntheticAxisTreeOptions o;
     o.points = 12000;
     o.seed = 7;
     o.origin = {500000.0, 5000000.0, 300.0};  // georeferenced: positions stay relative
-    return make_synthetic_tree(o);
+    return make_synthetic_axis_tree(o);
   }();
   return t;
 }
@@ -64,10 +64,10 @@ TEST(Skeletonize, GraphMethodRecoversSyntheticAxes) {
 
 TEST(Skeletonize, L1MethodRecoversSyntheticAxes) {
   // Smaller than the graph fixture: the contraction is the slow part in Debug.
-  SyntheticTreeOptions to;
+  SyntheticAxisTreeOptions to;
   to.points = 3000;
   to.seed = 5;
-  const SyntheticTree t = make_synthetic_tree(to);
+  const SyntheticAxisTree t = make_synthetic_axis_tree(to);
   Report report;
   SkeletonOptions o;
   o.method = SkeletonMethod::L1;

@@ -10,7 +10,7 @@
 
 namespace treerecon {
 
-struct SyntheticTreeOptions {
+struct SyntheticAxisTreeOptions {
   std::size_t points = 20000;
   double noise = 0.003;        // standard deviation of the Gaussian noise (m)
   double trunk_radius = 0.15;
@@ -22,13 +22,13 @@ struct SyntheticTreeOptions {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
 };
 
-struct SyntheticTree {
+struct SyntheticAxisTree {
   std::vector<AxisSegment> axes;  // world coordinates; one per cylinder
   PointCloud cloud;
 };
 
 // Deterministic for a seed. A branch axis starts on its parent's axis; surface points that
 // fall inside the parent cylinder are not generated (as a scanner would not see them).
-SyntheticTree make_synthetic_tree(const SyntheticTreeOptions& options);
+SyntheticAxisTree make_synthetic_axis_tree(const SyntheticAxisTreeOptions& options);
 
 }  // namespace treerecon
