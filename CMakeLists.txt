@@ -42,6 +42,7 @@ treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)
 treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
 treerecon_module(skeleton DEPS treerecon::core treerecon::cloud)
 treerecon_module(growth DEPS treerecon::core)
+treerecon_module(eval DEPS treerecon::core treerecon::cloud TBB::tbb)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 
