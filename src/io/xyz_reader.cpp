@@ -181,6 +181,33 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
     cols = columns_from_header(names, source);
     if (!next_line(line)) throw InputError(source, "no points (the file holds only a header line)");
   }
+  // Decimal commas (European locale exports): "1,5;2,25;3" or "1,5 2,25 3". Detected on the
+  // first data line: a ';' next to a ',', or blanks inside a comma-separated field. Each line
+  // is then copied with ',' -> '.' before parsing (only in this mode).
+  const bool decimal_comma = [&] {
+    const std::string_view l(line.begin, static_cast<std::size_t>(line.end - line.begin));
+    if (l.find(',') == std::string_view::npos) return false;
+    if (l.find(';') != std::string_view::npos) return true;
+    std::string_view rest = l;
+    for (;;) {
+      const std::size_t k = rest.find(',');
+      std::string_view field = rest.substr(0, k);
+      while (!field.empty() && is_blank(field.front())) field.remove_prefix(1);
+      while (!field.empty() && is_blank(field.back())) field.remove_suffix(1);
+      if (field.find_first_of(" \t") != std::string_view::npos) return true;
+      if (k == std::string_view::npos) return false;
+      rest.remove_prefix(k + 1);
+    }
+  }();
+  std::string comma_line;
+  auto to_decimal_point = [&](Line& l) {
+    comma_line.assign(l.begin, l.end);
+    for (char& c : comma_line)
+      if (c == ',') c = '.';
+    l = {comma_line.data(), comma_line.data() + comma_line.size()};
+  };
+  const char* const first_data = line.begin;  // in the file (line may move to comma_line)
+  if (decimal_comma) to_decimal_point(line);
   const char sep = pick_sep(line);
   if (!header) {
     const auto first = tokens(line, sep);
@@ -207,7 +234,7 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
 
   PointCloud cloud;
   // ~3 numbers of >= 2 chars each per line, bounds the reserve by the bytes present.
-  const std::size_t guess = static_cast<std::size_t>(end - line.begin) / 24 + 1;
+  const std::size_t guess = static_cast<std::size_t>(end - first_data) / 24 + 1;
   cloud.reserve(guess);
   auto& pos = cloud.positions();
   if (has_normals) cloud.normals().reserve(guess);
@@ -222,7 +249,10 @@ PointCloud parse_xyz_point_cloud(const std::uint8_t* data, std::size_t size, con
   std::size_t dropped = 0;
   double values[10] = {};
 
+  bool first_line = true;
   do {
+    if (decimal_comma && !first_line) to_decimal_point(line);
+    first_line = false;
     const char* q = line.begin;
     for (int c = 0; c < needed; ++c) {
       if (c > 0) {

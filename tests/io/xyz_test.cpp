@@ -69,6 +69,21 @@ TEST(Xyz, SemicolonsAndCrLf) {
   EXPECT_EQ(c.positions()[1], Eigen::Vector3f(4, 5, 6));
 }
 
+TEST(Xyz, DecimalCommasAreRecognised) {
+  // Semicolon-separated with decimal commas, and a header.
+  PointCloud c = parse("X;Y;Z\n1,5;2,25;3\n-4,5;0,125;6\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.world(0), Eigen::Vector3d(1.5, 2.25, 3.0));
+  EXPECT_EQ(c.world(1), Eigen::Vector3d(-4.5, 0.125, 6.0));
+  // Blank-separated with decimal commas.
+  c = parse("1,5 2,25 3\n4 5,5 6,75\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.world(1), Eigen::Vector3d(4.0, 5.5, 6.75));
+  // Plain comma-separated stays three numbers, also with blanks after the commas.
+  EXPECT_EQ(parse("1,5,2\n").world(0), Eigen::Vector3d(1, 5, 2));
+  EXPECT_EQ(parse("1, 5, 2\n").world(0), Eigen::Vector3d(1, 5, 2));
+}
+
 TEST(Xyz, HeaderColumnsInAnyOrder) {
   const PointCloud c = parse("id z y x intensity\n7 3 2 1 0.5\n8 6 5 4 0.25\n");
   ASSERT_EQ(c.size(), 2u);
