@@ -4,7 +4,7 @@ file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_t
 list(APPEND test_sources ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
 add_executable(treerecon_tests ${test_sources})
 get_property(modules GLOBAL PROPERTY TREERECON_MODULES)
-target_link_libraries(treerecon_tests PRIVATE ${modules} GTest::gtest GTest::gtest_main GTest::gmock)
+target_link_libraries(treerecon_tests PRIVATE ${modules} treerecon_opencv_codecs GTest::gtest GTest::gtest_main GTest::gmock)
 target_include_directories(treerecon_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
 # Fixtures made by us, the real data shared beside the project (tests skip when absent), and the CLI.
 target_compile_definitions(treerecon_tests PRIVATE

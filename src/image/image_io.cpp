@@ -1,8 +1,33 @@
+// Image files through stb_image / stb_image_write (compiled static here). OpenCV's imgcodecs
+// did this before, but it links 120+ shared libraries (GDAL, HDF5, OpenEXR...) into every
+// treerecon command: 53 MB peak RSS for `treerecon --help`, against 18 MB without it.
 #include <algorithm>
+#include <cstring>
+#include <memory>
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wshadow"
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
+#pragma GCC diagnostic ignored "-Wpedantic"
+#pragma GCC diagnostic ignored "-Wunused-but-set-variable"
+#pragma GCC diagnostic ignored "-Wdouble-promotion"
+#endif
+#define STB_IMAGE_WRITE_STATIC
+#define STB_IMAGE_WRITE_IMPLEMENTATION
+#include <stb/stb_image_write.h>
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_NO_HDR
+#define STBI_NO_LINEAR
+#include <stb/stb_image.h>
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -28,14 +53,6 @@ double mask_iou(const Mask& a, const Mask& b) {
 LoadedImage load_image(const std::string& path) {
   const std::vector<std::uint8_t> bytes = read_file_bytes(path);
   if (bytes.empty()) throw InputError(path, "empty file, not an image");
-  cv::Mat raw;
-  try {
-    raw = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U, const_cast<std::uint8_t*>(bytes.data())),
-                       cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    throw InputError(path, std::string("cannot decode the image: ") + e.what());
-  }
-  if (raw.empty()) throw InputError(path, "not a decodable image (corrupt, truncated or unsupported format)");
   // libjpeg decodes truncated files with a grey tail and only warns: check the end marker.
   const bool jpeg = bytes.size() >= 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
   if (jpeg) {
@@ -44,56 +61,55 @@ LoadedImage load_image(const std::string& path) {
     if (end < 2 || bytes[end - 2] != 0xFF || bytes[end - 1] != 0xD9)
       throw InputError(path, "truncated JPEG (no end-of-image marker)");
   }
-  if (raw.dims != 2 || raw.cols < 1 || raw.rows < 1) throw InputError(path, "not a 2D image");
-  if (raw.cols > 20000 || raw.rows > 20000) throw InputError(path, "image larger than 20000 pixels on a side");
+  if (bytes.size() > static_cast<std::size_t>(INT32_MAX)) throw InputError(path, "image file larger than 2 GiB");
+  const auto* data = bytes.data();
+  const int size = static_cast<int>(bytes.size());
+  int width = 0, height = 0, channels = 0;
+  // Size first, so a forged header cannot make us allocate gigabytes.
+  if (!stbi_info_from_memory(data, size, &width, &height, &channels))
+    throw InputError(path, "not a decodable image (corrupt, truncated or unsupported format: PNG, JPEG, BMP, TGA, GIF, PNM)");
+  if (width < 1 || height < 1) throw InputError(path, "not a 2D image");
+  if (width > 20000 || height > 20000) throw InputError(path, "image larger than 20000 pixels on a side");
 
   LoadedImage out;
-  out.channels = raw.channels();
-  const int depth = raw.depth();
-  cv::Mat img8;
-  if (depth == CV_8U) {
-    out.bit_depth = 8;
-    img8 = raw;
-  } else if (depth == CV_16U) {
-    out.bit_depth = 16;
-    raw.convertTo(img8, CV_8U, 1.0 / 257.0);
-  } else if (depth == CV_32F) {
-    out.bit_depth = 32;
-    raw.convertTo(img8, CV_8U, 255.0);
+  out.channels = channels;
+  const bool sixteen = stbi_is_16_bit_from_memory(data, size) != 0;
+  out.bit_depth = sixteen ? 16 : 8;
+  std::vector<std::uint8_t> pixels(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) *
+                                   static_cast<std::size_t>(channels));
+  int w = 0, h = 0, c = 0;
+  if (sixteen) {
+    std::unique_ptr<stbi_us, void (*)(void*)> p(stbi_load_16_from_memory(data, size, &w, &h, &c, 0), stbi_image_free);
+    if (!p || w != width || h != height || c != channels)
+      throw InputError(path, std::string("cannot decode the image: ") + stbi_failure_reason());
+    for (std::size_t k = 0; k < pixels.size(); ++k) pixels[k] = static_cast<std::uint8_t>((p.get()[k] + 128u) / 257u);
   } else {
-    throw InputError(path, "unsupported pixel depth");
+    std::unique_ptr<stbi_uc, void (*)(void*)> p(stbi_load_from_memory(data, size, &w, &h, &c, 0), stbi_image_free);
+    if (!p || w != width || h != height || c != channels)
+      throw InputError(path, std::string("cannot decode the image: ") + stbi_failure_reason());
+    std::memcpy(pixels.data(), p.get(), pixels.size());
   }
-  cv::Mat rgb;
-  cv::Mat alpha;
-  switch (img8.channels()) {
-    case 1: cv::cvtColor(img8, rgb, cv::COLOR_GRAY2RGB); break;
-    case 2: {
-      std::vector<cv::Mat> ch;
-      cv::split(img8, ch);
-      cv::cvtColor(ch[0], rgb, cv::COLOR_GRAY2RGB);
-      alpha = ch[1];
-      break;
-    }
-    case 3: cv::cvtColor(img8, rgb, cv::COLOR_BGR2RGB); break;
-    case 4: {
-      cv::cvtColor(img8, rgb, cv::COLOR_BGRA2RGB);
-      cv::extractChannel(img8, alpha, 3);
-      break;
-    }
-    default: throw InputError(path, "unsupported channel count " + std::to_string(img8.channels()));
+  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  out.rgb.width = width;
+  out.rgb.height = height;
+  out.rgb.pixels.resize(n * 3);
+  const bool has_alpha = channels == 2 || channels == 4;
+  const int colour = channels >= 3 ? 3 : 1;
+  bool transparent = false;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint8_t* px = &pixels[k * static_cast<std::size_t>(channels)];
+    for (int ch = 0; ch < 3; ++ch) out.rgb.pixels[k * 3 + static_cast<std::size_t>(ch)] = px[colour == 3 ? ch : 0];
+    if (has_alpha && px[channels - 1] < 255) transparent = true;
   }
-  out.rgb.width = rgb.cols;
-  out.rgb.height = rgb.rows;
-  out.rgb.pixels.assign(rgb.data, rgb.data + rgb.total() * 3);
-  if (!alpha.empty()) {
-    double lo = 0, hi = 0;
-    cv::minMaxLoc(alpha, &lo, &hi);
-    if (lo < 255.0) {
-      out.has_transparency = true;
-      out.alpha = Mask(alpha.cols, alpha.rows);
-      for (int y = 0; y < alpha.rows; ++y)
-        for (int x = 0; x < alpha.cols; ++x) out.alpha.set(x, y, alpha.at<std::uint8_t>(y, x) >= 128);
-    }
+  if (transparent) {
+    out.has_transparency = true;
+    out.alpha = Mask(width, height);
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x)
+        out.alpha.set(x, y,
+                      pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)) *
+                                 static_cast<std::size_t>(channels) +
+                             static_cast<std::size_t>(channels - 1)] >= 128);
   }
   // Mask autodetection: every pixel grey and within 16 levels of black or white.
   bool bw = true;
@@ -107,15 +123,15 @@ LoadedImage load_image(const std::string& path) {
 }
 
 namespace {
-std::vector<std::uint8_t> encode(const cv::Mat& m) {
+void append(void* context, void* data, int size) {
+  auto* out = static_cast<std::vector<std::uint8_t>*>(context);
+  const auto* b = static_cast<const std::uint8_t*>(data);
+  out->insert(out->end(), b, b + size);
+}
+std::vector<std::uint8_t> encode(const std::uint8_t* pixels, int width, int height, int channels) {
   std::vector<std::uint8_t> buf;
-  bool ok = false;
-  try {
-    ok = cv::imencode(".png", m, buf);
-  } catch (const cv::Exception& e) {
-    throw IoError("png", std::string("cannot encode PNG: ") + e.what());
-  }
-  if (!ok) throw IoError("png", "cannot encode PNG");
+  if (!stbi_write_png_to_func(append, &buf, width, height, channels, pixels, width * channels) || buf.empty())
+    throw IoError("png", "cannot encode PNG");
   return buf;
 }
 void write_bytes(const std::string& path, const std::vector<std::uint8_t>& bytes) {
@@ -127,15 +143,15 @@ void write_bytes(const std::string& path, const std::vector<std::uint8_t>& bytes
 
 std::vector<std::uint8_t> encode_png(const RgbImage& image) {
   if (image.empty()) throw InternalError("png", "empty image");
-  cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.pixels.data()));
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  return encode(bgr);
+  return encode(image.pixels.data(), image.width, image.height, 3);
 }
 
 std::vector<std::uint8_t> encode_png(const Mask& mask) {
   if (mask.empty()) throw InternalError("png", "empty mask");
-  return encode(cv::Mat(mask.height, mask.width, CV_8UC1, const_cast<std::uint8_t*>(mask.pixels.data())));
+  // Masks hold 0/1 or 0/255; write 0/255 so the PNG is black and white.
+  std::vector<std::uint8_t> bw(mask.pixels.size());
+  for (std::size_t k = 0; k < bw.size(); ++k) bw[k] = mask.pixels[k] ? 255 : 0;
+  return encode(bw.data(), mask.width, mask.height, 1);
 }
 
 void write_png(const std::string& path, const RgbImage& image) { write_bytes(path, encode_png(image)); }

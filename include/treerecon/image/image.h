@@ -47,7 +47,7 @@ struct LoadedImage {
   bool looks_like_mask = false;   // every pixel (near) black or white
 };
 
-// Reads JPEG/PNG (and what else OpenCV's imgcodecs decodes). Throws IoError when the file
+// Reads PNG (8/16 bit), JPEG (baseline and progressive), BMP, TGA, GIF and PNM (stb_image). Throws IoError when the file
 // cannot be read and InputError when it is not a decodable image (corrupt or truncated).
 LoadedImage load_image(const std::string& path);
 
