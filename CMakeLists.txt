@@ -43,6 +43,9 @@ treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
 treerecon_module(skeleton DEPS treerecon::core treerecon::cloud)
 treerecon_module(growth DEPS treerecon::core)
 treerecon_module(eval DEPS treerecon::core treerecon::cloud TBB::tbb)
+include(TreereconOpenSubdiv)
+treerecon_module(fit DEPS treerecon::core treerecon::cloud treerecon::skeleton treerecon::mesh treerecon::eval TBB::tbb
+                 PRIVATE_DEPS treerecon_opensubdiv)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 

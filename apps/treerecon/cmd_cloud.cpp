@@ -1,0 +1,82 @@
+// treerecon cloud: a tree scan -> clean -> skeleton -> fit -> mesh, with defaults derived from
+// the data (docs/fit.md).
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <sstream>
+
+#include "command.h"
+#include "fit_common.h"
+#include "treerecon/cloud/clean.h"
+#include "treerecon/core/error.h"
+#include "treerecon/io/skeleton_io.h"
+#include "treerecon/skeleton/skeletonize.h"
+
+namespace treerecon::cli {
+
+namespace {
+
+struct CloudArgs {
+  std::string input, second, method = "graph", root;
+  FitArgs fit;
+};
+
+Eigen::Vector3d parse_root(const std::string& text) {
+  std::string t = text;
+  for (char& c : t) {
+    if (c == ',') c = ' ';
+  }
+  std::istringstream in(t);
+  Eigen::Vector3d p;
+  for (int k = 0; k < 3; ++k) {
+    std::string word;
+    std::size_t used = 0;
+    double v = 0;
+    if (in >> word) {
+      try {
+        v = std::stod(word, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+    }
+    if (word.empty() || used != word.size() || !std::isfinite(v)) throw InputError("--root", "'" + text + "' is not X,Y,Z");
+    p[k] = v;
+  }
+  std::string extra;
+  if (in >> extra) throw InputError("--root", "'" + text + "' is not X,Y,Z");
+  return p;
+}
+
+}  // namespace
+
+static const bool registered = register_command(
+    "cloud", "Tree scan to mesh, cylinder model and error report: clean, skeleton, fit, mesh (docs/fit.md)",
+    [](CLI::App& sub) {
+      auto a = std::make_shared<CloudArgs>();
+      sub.add_option("INPUT", a->input, "Point cloud of one tree (.ply .xyz .las)")->required();
+      sub.add_option("SECOND_SCAN", a->second, "A second scan of the same tree, registered onto INPUT and merged");
+      sub.add_option("--method", a->method, "Skeleton method: graph (default) or l1 (docs/skeleton.md)")
+          ->check(CLI::IsMember({"l1", "graph"}));
+      sub.add_option("--root", a->root, "Root point X,Y,Z in the cloud's coordinates (default: lowest trunk point)");
+      add_fit_options(sub, a->fit);
+      return [a](Context& ctx) {
+        check_fit_args(a->fit);
+        SkeletonOptions so;
+        so.method = parse_skeleton_method(a->method);
+        so.seed = a->fit.seed;
+        if (!a->root.empty()) {
+          so.root = parse_root(a->root);
+          if (const auto f = units_factor(a->fit)) *so.root *= *f;
+        }
+        CleanInput first{read_cloud_in_metres(a->input, a->fit, ctx), a->input, 0};
+        std::optional<CleanInput> second;
+        if (!a->second.empty()) second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
+        CleanOptions co;
+        co.seed = a->fit.seed;
+        PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
+        const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
+        fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx);
+      };
+    });
+
+}  // namespace treerecon::cli

@@ -1,0 +1,39 @@
+// treerecon fit: fit an existing (for example edited) skeleton to a cloud (docs/fit.md).
+#include "command.h"
+#include "fit_common.h"
+#include "treerecon/core/error.h"
+#include "treerecon/io/skeleton_io.h"
+
+namespace treerecon::cli {
+
+namespace {
+
+struct FitCommandArgs {
+  std::string cloud, skeleton;
+  FitArgs fit;
+};
+
+}  // namespace
+
+static const bool registered = register_command(
+    "fit", "Fit a skeleton to a cloud: cross-sections, sweeping, mesh, cylinder model (docs/fit.md)",
+    [](CLI::App& sub) {
+      auto a = std::make_shared<FitCommandArgs>();
+      sub.add_option("CLOUD", a->cloud, "Point cloud of the tree (.ply .xyz .las), ideally cleaned")->required();
+      sub.add_option("--skeleton", a->skeleton, "Skeleton of that cloud (.ply .json)")->required();
+      add_fit_options(sub, a->fit);
+      return [a](Context& ctx) {
+        check_fit_args(a->fit);
+        const PointCloud cloud = read_cloud_in_metres(a->cloud, a->fit, ctx);
+        Skeleton skeleton;
+        {
+          auto s = ctx.report.stage("read");
+          skeleton = read_skeleton(a->skeleton);
+        }
+        if (const auto f = units_factor(a->fit); f && *f != 1.0) scale_skeleton(skeleton, *f);
+        check_skeleton_matches(cloud, skeleton, a->skeleton);
+        fit_and_write(cloud, skeleton, a->cloud, a->skeleton, a->fit, ctx);
+      };
+    });
+
+}  // namespace treerecon::cli

@@ -1,0 +1,194 @@
+#include "fit_common.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include "treerecon/core/error.h"
+#include "treerecon/core/file.h"
+#include "treerecon/eval/surface_distance.h"
+#include "treerecon/fit/tree_mesh.h"
+#include "treerecon/io/mesh_io.h"
+#include "treerecon/io/point_cloud_io.h"
+#include "treerecon/io/qsm_io.h"
+#include "treerecon/io/skeleton_io.h"
+
+namespace treerecon::cli {
+
+void add_fit_options(CLI::App& sub, FitArgs& a) {
+  sub.add_option("-o,--output", a.output, "Output tree mesh (.glb .obj .ply)")->required();
+  sub.add_option("--skeleton-out", a.skeleton_out, "Write the fitted skeleton (swept radii) (.ply .json)");
+  sub.add_option("--qsm", a.qsm, "Write the cylinder model (TreeQSM columns, .csv) and NAME_tree.csv beside it");
+  sub.add_option("--error-map", a.error_map,
+                 "Write the mesh coloured by |direct - swept| radius (.ply; blue none, red largest, white unsampled)");
+  sub.add_option("--subdivide", a.subdivide, "Catmull-Clark subdivision levels (OpenSubdiv), 0-4 (default 0)");
+  sub.add_option("--units", a.units, "Input units: m, cm, mm, ft, in (converted to metres; default m, with a warning "
+                                     "when the extent does not look like metres)");
+  sub.add_option("--tip-radius", a.tip_radius, "Radius free branch ends taper to, metres (default 0.004)");
+  sub.add_option("--slice-width", a.slice_width, "Half thickness of a cross-section slab, metres (default from the data)");
+  sub.add_option("--distance", a.distance, "d: points farther than this from a node are ignored, metres "
+                                           "(default adaptive per node)");
+  sub.add_option("--min-points", a.min_points, "Inliers needed to sample a cross-section (default 10)");
+  sub.add_option("--segments", a.segments, "Radial segments of the thickest tubes (default 16)");
+  sub.add_flag("--no-recenter", a.no_recenter, "Keep skeleton nodes where they are (default: move to circle centres)");
+  sub.add_option("--seed", a.seed, "Seed for the random choices (RANSAC, skeleton samples)");
+}
+
+namespace {
+
+void check_ext(const std::string& path, std::initializer_list<const char*> allowed, const std::string& what) {
+  if (path.empty()) return;
+  const std::string ext = file_extension(path);
+  std::string list;
+  for (const char* e : allowed) {
+    if (ext == e) return;
+    list += std::string(list.empty() ? "." : ", .") + e;
+  }
+  throw InputError(path, what + " must be " + list);
+}
+
+}  // namespace
+
+void check_fit_args(const FitArgs& a) {
+  check_ext(a.output, {"glb", "obj", "ply"}, "the tree mesh");
+  check_ext(a.skeleton_out, {"ply", "json"}, "--skeleton-out");
+  check_ext(a.qsm, {"csv"}, "--qsm");
+  check_ext(a.error_map, {"ply", "glb", "obj"}, "--error-map");
+  if (a.subdivide < 0 || a.subdivide > 4) throw InputError("--subdivide", "must be in 0..4");
+  if (!(a.tip_radius > 0) || !std::isfinite(a.tip_radius)) throw InputError("--tip-radius", "must be positive");
+  if (a.slice_width < 0 || !std::isfinite(a.slice_width)) throw InputError("--slice-width", "must be positive");
+  if (a.distance < 0 || !std::isfinite(a.distance)) throw InputError("--distance", "must be positive");
+  if (a.min_points < 3) throw InputError("--min-points", "must be at least 3");
+  if (a.segments < 3 || a.segments > 256) throw InputError("--segments", "must be in 3..256");
+  if (!a.units.empty()) (void)parse_length_unit(a.units);
+  // Two outputs on one path would overwrite each other.
+  const std::vector<std::string> outs{a.output, a.skeleton_out, a.qsm, a.qsm.empty() ? "" : tree_summary_path(a.qsm),
+                                      a.error_map};
+  for (std::size_t i = 0; i < outs.size(); ++i) {
+    for (std::size_t j = i + 1; j < outs.size(); ++j) {
+      if (!outs[i].empty() && outs[i] == outs[j]) throw InputError(outs[i], "named for two outputs");
+    }
+  }
+}
+
+std::optional<double> units_factor(const FitArgs& a) {
+  if (a.units.empty()) return std::nullopt;
+  return metres_per_unit(parse_length_unit(a.units));
+}
+
+PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& a, Context& ctx) {
+  auto s = ctx.report.stage("read");
+  ReadStats stats;
+  PointCloud cloud = read_point_cloud(path, ReadOptions{.drop_non_finite = true}, &stats);
+  if (stats.dropped_non_finite > 0) {
+    ctx.progress.warn(path + ": dropped " + std::to_string(stats.dropped_non_finite) + " points with NaN/inf coordinates");
+  }
+  if (const auto f = units_factor(a)) {
+    if (*f != 1.0) scale_cloud(cloud, *f);
+    ctx.report.set("units/metres_per_unit", *f);
+  } else if (const std::string w = units_warning(cloud, path); !w.empty()) {
+    ctx.progress.warn(w);
+    ctx.report.set("units/warning", w);
+  }
+  return cloud;
+}
+
+void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
+                   const std::string& skeleton_source, const FitArgs& a, Context& ctx) {
+  FitOptions fo;
+  fo.tip_radius = a.tip_radius;
+  fo.slice_half_width = a.slice_width;
+  fo.sample_distance = a.distance;
+  fo.min_points = a.min_points;
+  fo.recenter = !a.no_recenter;
+  fo.seed = a.seed;
+  FitResult fit;
+  {
+    auto s = ctx.report.stage("fit");
+    fit = fit_skeleton(cloud, skeleton, fo, ctx.progress, ctx.report, cloud_source, skeleton_source);
+  }
+  report_fit(fit, ctx.report);
+  if (!fit.trunk_found) {
+    ctx.progress.warn(cloud_source +
+                      ": no trunk: no circular cross-section in the lowest fifth of the stem, so the stem radii there "
+                      "are extrapolated (is the trunk in the scan?)");
+  }
+  TreeMeshOptions mo;
+  mo.tubes.max_radial_segments = a.segments;
+  mo.tubes.min_radial_segments = std::min(mo.tubes.min_radial_segments, a.segments);
+  mo.subdivide = a.subdivide;
+  Mesh mesh;
+  MeshTopology topo;
+  {
+    auto s = ctx.report.stage("mesh");
+    ctx.progress.begin("fit: meshing");
+    mesh = tree_mesh(fit.skeleton, mo);
+    mesh.name = "tree";
+    ctx.progress.end();
+    topo = mesh_topology(mesh);
+  }
+  ctx.report.set("mesh/triangles", mesh.triangle_count());
+  ctx.report.set("mesh/vertices", mesh.vertex_count());
+  ctx.report.set("mesh/subdivide", a.subdivide);
+  ctx.report.set("mesh/closed", topo.closed());
+  ctx.report.set("mesh/boundary_edges", topo.boundary_edges);
+  ctx.report.set("mesh/non_manifold_edges", topo.non_manifold_edges);
+  ctx.report.set("mesh/components", topo.components);
+  const CylinderModel qsm = fit_cylinder_model(fit);
+  const TreeSummary summary = qsm.summary();
+  ctx.report.set("qsm/cylinders", qsm.size());
+  ctx.report.set("qsm/total_volume_m3", summary.total_volume);
+  ctx.report.set("qsm/trunk_volume_m3", summary.trunk_volume);
+  ctx.report.set("qsm/branch_volume_m3", summary.branch_volume);
+  ctx.report.set("qsm/height_m", summary.height);
+  ctx.report.set("qsm/dbh_m", std::isfinite(summary.dbh) ? nlohmann::json(summary.dbh) : nlohmann::json());
+  ctx.report.set("qsm/branches", summary.branch_count);
+  ctx.report.set("qsm/max_branch_order", summary.max_branch_order);
+  ctx.report.set("qsm/branch_length_m", summary.branch_length);
+  Mesh error_map;
+  if (!a.error_map.empty()) {
+    auto s = ctx.report.stage("error_map");
+    double dmax = 0;
+    TubeOptions t = mo.tubes;
+    error_map = error_map_mesh(fit, t, &dmax);
+    error_map.name = "error_map";
+    ctx.report.set("error_map/max_difference_m", dmax);
+  }
+  if (!ctx.global.report_path.empty()) {
+    // Outside accuracy (eval/surface_distance.h), only with --report: it costs about as much
+    // as the fit itself.
+    auto s = ctx.report.stage("eval");
+    ctx.progress.begin("fit: measuring surface distances");
+    const SurfaceDistances d = surface_distances({mesh}, cloud);
+    ctx.progress.end();
+    ctx.report.set("eval/points_to_surface_mean_m", d.points_mean);
+    ctx.report.set("eval/points_to_surface_median_m", d.points_median);
+    ctx.report.set("eval/points_to_surface_p95_m", d.points_p95);
+    ctx.report.set("eval/surface_to_points_mean_m", d.surface_mean);
+    ctx.report.set("eval/invented_surface_share", d.surface_far_share);
+    ctx.report.set("eval/surface_area_m2", d.surface_area);
+  }
+  {
+    auto s = ctx.report.stage("write");
+    write_mesh(a.output, mesh);
+    if (!a.skeleton_out.empty()) write_skeleton(a.skeleton_out, fit.skeleton);
+    if (!a.qsm.empty()) {
+      write_qsm(a.qsm, qsm);
+      write_tree_summary(tree_summary_path(a.qsm), summary);
+    }
+    if (!a.error_map.empty()) write_mesh(a.error_map, error_map);
+  }
+  if (!ctx.global.quiet) {
+    const FitStats& st = fit.stats;
+    std::printf("fit: %zu of %zu cross-sections sampled (%zu consistent), %zu of %zu branches without samples\n",
+                st.sampled, st.nodes, st.consistent, st.added_axes, st.axes);
+    std::printf("%s", residual_table(st).c_str());
+    std::printf("volume %.4f m3 (trunk %.4f, branches %.4f), height %.2f m, DBH %s, %d branches\n",
+                summary.total_volume, summary.trunk_volume, summary.branch_volume, summary.height,
+                std::isfinite(summary.dbh) ? (std::to_string(std::lround(summary.dbh * 1000)) + " mm").c_str() : "-",
+                summary.branch_count);
+    std::printf("mesh: %zu triangles%s -> %s\n", mesh.triangle_count(), topo.closed() ? ", closed" : "",
+                a.output.c_str());
+  }
+}
+
+}  // namespace treerecon::cli

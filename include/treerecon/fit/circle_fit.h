@@ -1,0 +1,41 @@
+#pragma once
+// Circle fitting on a cross-section of a branch: RANSAC on three-point circles (Fischler and
+// Bolles 1981) for robustness against points of other branches and leaves, then geometric
+// least squares (Gauss-Newton on sum (|p - c| - r)^2, as in Chernov 2010 ch. 4) on the inliers.
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace treerecon {
+
+struct CircleFitOptions {
+  int ransac_iterations = 96;
+  // A point is an inlier when ||p - c| - r| <= max(inlier_distance, inlier_ratio * r).
+  double inlier_distance = 0.005;
+  double inlier_ratio = 0.1;
+  std::size_t min_points = 10;  // fewer inliers: no fit
+  double max_radius = 1e30;     // circles larger than this are rejected
+  double max_center_offset = 1e30;  // centres farther than this from (0, 0) are rejected
+  double min_coverage = 0.25;   // share of 16 angular sectors holding an inlier (0.25 = 90 deg)
+  std::uint64_t seed = 1;
+};
+
+struct CircleFit {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double radius = 0.0;
+  double residual = 0.0;   // mean |rho_i - r| over the inliers
+  double coverage = 0.0;   // share of 16 angular sectors holding an inlier
+  std::size_t inliers = 0;
+  std::vector<float> inlier_distances;  // rho_i = |p_i - c| of the inliers
+};
+
+// The circle through three points, or nullopt when they are (nearly) collinear.
+std::optional<std::pair<Eigen::Vector2d, double>> circle_through(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                                                                 const Eigen::Vector2d& c);
+
+// nullopt when too few points, no candidate satisfies the limits, or the arc is too short.
+std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& points, const CircleFitOptions& options = {});
+
+}  // namespace treerecon

@@ -1,0 +1,114 @@
+#pragma once
+// Branch geometry from a scan (`treerecon fit` / `treerecon cloud`, docs/fit.md):
+//  1. direct sampling: at every skeleton node a cutting plane through the node, normal to the
+//     branch (parallel-transport frames along the Gravelius axes, Hanson and Ma 1995); the
+//     points near the node and near the plane, projected onto it; a circle by RANSAC and least
+//     squares (circle_fit.h). Nodes without enough points on a long enough arc are unsampled.
+//  2. sweeping: a depth-first pass from the root along every axis: samples inconsistent with
+//     their neighbours (median of a window) are dropped, gaps interpolated, radii made
+//     non-increasing towards the tips (isotonic regression), a lateral thicker than its parent
+//     set to 0.85 x the parent, free ends tapered to a tip radius, axes without any sample given
+//     a radius from the parent by the pipe model (r^2 proportional to the length carried).
+//  3. residuals per slice, branch and tree, for the direct and the swept radii.
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "treerecon/core/cylinder_model.h"
+#include "treerecon/core/point_cloud.h"
+#include "treerecon/core/progress.h"
+#include "treerecon/core/report.h"
+#include "treerecon/core/skeleton.h"
+
+namespace treerecon {
+
+struct FitOptions {
+  // Direct sampling. 0 = derived from the data (docs/fit.md).
+  double slice_half_width = 0.0;  // half thickness of the slab around the cutting plane (m)
+  double sample_distance = 0.0;   // d: points farther than this from the node are ignored (m)
+  std::size_t min_points = 10;    // inliers needed for a sampled node
+  double min_coverage = 0.25;     // arc covered by the inliers, share of the circle
+  int ransac_iterations = 96;
+  bool recenter = true;           // move sampled nodes to the fitted circle centres
+  // Sweeping.
+  double child_ratio = 0.85;      // a lateral thicker than its parent gets this x the parent
+  double consistency = 0.25;      // a sample within this share of its neighbours' median is kept
+  int window = 3;                 // neighbours on each side for that median
+  double tip_radius = 0.004;      // free ends taper to this (m)
+  std::uint64_t seed = 1;
+  bool parallel = true;           // nodes on several threads (same result either way)
+};
+
+// One cross-section (skeleton node).
+struct FitSlice {
+  bool sampled = false;
+  bool consistent = false;    // the direct radius agreed with its neighbours
+  bool added = false;         // its axis had no usable sample (radius from the parent)
+  double direct_radius = std::numeric_limits<double>::quiet_NaN();
+  double swept_radius = 0.0;
+  double direct_residual = std::numeric_limits<double>::quiet_NaN();  // mean |r_i - r_p|
+  double swept_residual = std::numeric_limits<double>::quiet_NaN();
+  double coverage = 0.0;      // share of the circle covered by inliers
+  std::size_t points = 0;     // points in the slab (before RANSAC)
+  std::size_t inliers = 0;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // fitted centre (or the node)
+};
+
+struct ResidualStats {
+  double mean = 0, median = 0, max = 0, min = 0;
+  std::size_t count = 0;
+};
+
+struct FitStats {
+  ResidualStats slice_direct, slice_swept;    // over sampled slices
+  ResidualStats branch_direct, branch_swept;  // over branches with a sampled slice (branch = axis mean)
+  std::vector<double> branch_mean_direct, branch_mean_swept;  // per axis (NaN when unsampled)
+  std::size_t nodes = 0, sampled = 0, consistent = 0, kept = 0, added_axes = 0, axes = 0;
+  double seconds_sampling = 0, seconds_sweeping = 0;
+};
+
+struct FitResult {
+  Skeleton skeleton;            // swept radii; sampled nodes moved to the circle centres
+  std::vector<FitSlice> slices; // one per node, same ids
+  FitStats stats;
+  double slice_half_width = 0, spacing = 0;  // the values used
+  bool trunk_found = true;      // some slice in the lowest fifth of the stem was sampled
+};
+
+// Throws InputError(cloud_source / skeleton_source) when the skeleton does not match the
+// cloud (far away, other units) or no node could be sampled at all.
+FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const FitOptions& options,
+                       Progress& progress, Report& report, const std::string& cloud_source = "cloud",
+                       const std::string& skeleton_source = "skeleton");
+
+// Only the sweeping stage, on slices whose direct radii are set (for tests and re-runs):
+// fills swept_radius, consistent, added in `slices` and returns the swept skeleton.
+Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& options);
+
+ResidualStats residual_stats(std::vector<double> values);
+
+// Writes the residual tables (per slice and per branch: mean, median, max, min, direct vs swept,
+// % increase) as text.
+std::string residual_table(const FitStats& stats);
+void report_fit(const FitResult& fit, Report& report);
+
+// The cylinder model of the swept skeleton with mad, SurfCov, added and UnmodRadius filled from
+// the slices. A lateral's first cylinder takes its own node's radius (not the junction's).
+CylinderModel fit_cylinder_model(const FitResult& fit);
+
+// Units: the cloud's extent (largest bounding-box side) tells millimetres / feet from metres.
+enum class LengthUnit : std::uint8_t { Metre, Centimetre, Millimetre, Foot, Inch };
+LengthUnit parse_length_unit(const std::string& text, const std::string& option = "--units");
+double metres_per_unit(LengthUnit u);
+// A warning text when the extent does not look like a tree in metres, else "".
+std::string units_warning(const PointCloud& cloud, const std::string& source);
+// Scales world coordinates (origin and positions) by `factor`.
+void scale_cloud(PointCloud& cloud, double factor);
+void scale_skeleton(Skeleton& skeleton, double factor);
+
+// Throws InputError(skeleton_source) when the skeleton lies away from the cloud or has another
+// scale: median node-to-nearest-point distance and extent ratio (docs/fit.md).
+void check_skeleton_matches(const PointCloud& cloud, const Skeleton& skeleton, const std::string& skeleton_source);
+
+}  // namespace treerecon

@@ -1,0 +1,127 @@
+#include "treerecon/fit/circle_fit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Dense>
+
+#include "treerecon/core/random.h"
+
+namespace treerecon {
+
+namespace {
+
+constexpr int kSectors = 16;
+
+double threshold(const CircleFitOptions& o, double r) { return std::max(o.inlier_distance, o.inlier_ratio * r); }
+
+std::size_t count_inliers(const std::vector<Eigen::Vector2d>& pts, const Eigen::Vector2d& c, double r, double thr) {
+  std::size_t n = 0;
+  for (const Eigen::Vector2d& p : pts) n += std::abs((p - c).norm() - r) <= thr;
+  return n;
+}
+
+// Gauss-Newton on the geometric distance; returns false if the system degenerates.
+bool refine(const std::vector<Eigen::Vector2d>& pts, const std::vector<std::size_t>& idx, Eigen::Vector2d& c,
+            double& r) {
+  for (int it = 0; it < 20; ++it) {
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (std::size_t i : idx) {
+      const Eigen::Vector2d d = pts[i] - c;
+      const double len = d.norm();
+      if (len < 1e-12) continue;
+      const Eigen::Vector3d j(-d.x() / len, -d.y() / len, -1.0);
+      const double res = len - r;
+      jtj += j * j.transpose();
+      jtr += j * res;
+    }
+    const Eigen::Vector3d step = jtj.ldlt().solve(-jtr);
+    if (!step.allFinite()) return false;
+    c += step.head<2>();
+    r += step.z();
+    if (step.norm() < 1e-9 * std::max(1.0, r)) break;
+  }
+  return std::isfinite(r) && r > 0 && c.allFinite();
+}
+
+}  // namespace
+
+std::optional<std::pair<Eigen::Vector2d, double>> circle_through(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                                                                 const Eigen::Vector2d& c) {
+  // Circumcentre from the perpendicular bisectors.
+  const Eigen::Vector2d ab = b - a, ac = c - a;
+  const double det = 2.0 * (ab.x() * ac.y() - ab.y() * ac.x());
+  const double scale = ab.squaredNorm() * ac.squaredNorm();
+  if (std::abs(det) <= 1e-9 * std::sqrt(scale) || scale == 0) return std::nullopt;
+  const double ab2 = ab.squaredNorm(), ac2 = ac.squaredNorm();
+  const Eigen::Vector2d u((ac.y() * ab2 - ab.y() * ac2) / det, (ab.x() * ac2 - ac.x() * ab2) / det);
+  return std::make_pair(Eigen::Vector2d(a + u), u.norm());
+}
+
+std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, const CircleFitOptions& o) {
+  const std::size_t n = pts.size();
+  if (n < std::max<std::size_t>(3, o.min_points)) return std::nullopt;
+  Rng rng(o.seed);
+  Eigen::Vector2d best_c = Eigen::Vector2d::Zero();
+  double best_r = 0;
+  std::size_t best_count = 0;
+  for (int it = 0; it < o.ransac_iterations; ++it) {
+    const std::size_t i = rng.below(n), j = rng.below(n), k = rng.below(n);
+    if (i == j || j == k || i == k) continue;
+    const auto circle = circle_through(pts[i], pts[j], pts[k]);
+    if (!circle) continue;
+    const auto& [c, r] = *circle;
+    if (r > o.max_radius || c.norm() > o.max_center_offset) continue;
+    const std::size_t count = count_inliers(pts, c, r, threshold(o, r));
+    if (count > best_count) {
+      best_count = count;
+      best_c = c;
+      best_r = r;
+    }
+  }
+  if (best_count < o.min_points) return std::nullopt;
+  // Two rounds of inliers -> least squares, so the final inlier set matches the final circle.
+  std::vector<std::size_t> idx;
+  Eigen::Vector2d c = best_c;
+  double r = best_r;
+  for (int round = 0; round < 2; ++round) {
+    idx.clear();
+    const double thr = threshold(o, r);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (std::abs((pts[i] - c).norm() - r) <= thr) idx.push_back(i);
+    }
+    if (idx.size() < o.min_points) return std::nullopt;
+    Eigen::Vector2d c2 = c;
+    double r2 = r;
+    if (!refine(pts, idx, c2, r2)) break;
+    c = c2;
+    r = r2;
+  }
+  if (!(r > 0) || r > o.max_radius || c.norm() > o.max_center_offset) return std::nullopt;
+  CircleFit f;
+  f.center = c;
+  f.radius = r;
+  const double thr = threshold(o, r);
+  unsigned sectors = 0;
+  double sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector2d d = pts[i] - c;
+    const double rho = d.norm();
+    if (std::abs(rho - r) > thr) continue;
+    sum += std::abs(rho - r);
+    f.inlier_distances.push_back(static_cast<float>(rho));
+    const double a = std::atan2(d.y(), d.x()) + std::numbers::pi;
+    const int s = std::clamp(static_cast<int>(a / (2 * std::numbers::pi) * kSectors), 0, kSectors - 1);
+    sectors |= 1u << s;
+  }
+  f.inliers = f.inlier_distances.size();
+  if (f.inliers < o.min_points) return std::nullopt;
+  f.residual = sum / static_cast<double>(f.inliers);
+  f.coverage = static_cast<double>(__builtin_popcount(sectors)) / kSectors;
+  if (f.coverage < o.min_coverage) return std::nullopt;
+  return f;
+}
+
+}  // namespace treerecon

@@ -1,0 +1,637 @@
+// Direct sampling and sweeping reconstruction of branch radii (fit.h, docs/fit.md).
+#include "treerecon/fit/fit.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "treerecon/cloud/filters.h"
+#include "treerecon/cloud/kd_tree.h"
+#include "treerecon/core/error.h"
+#include "treerecon/fit/circle_fit.h"
+#include "treerecon/mesh/tube_mesher.h"
+
+namespace treerecon {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return kNaN;
+  const std::size_t m = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
+  double med = v[m];
+  if (v.size() % 2 == 0) med = 0.5 * (med + *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m)));
+  return med;
+}
+
+// Per node: the frame of the axis that owns it (the root axis owns the root; a lateral owns
+// every node after its junction).
+struct NodeFrame {
+  Eigen::Vector3d t = Eigen::Vector3d::UnitZ(), n = Eigen::Vector3d::UnitX();
+};
+
+std::vector<NodeFrame> node_frames(const Skeleton& s, const std::vector<Branch>& axes) {
+  std::vector<NodeFrame> f(s.size());
+  for (const Branch& a : axes) {
+    if (a.nodes.size() < 2) continue;
+    std::vector<Eigen::Vector3d> p;
+    p.reserve(a.nodes.size());
+    for (int id : a.nodes) p.push_back(s.node(id).position);
+    const Eigen::Vector3d t0 = (p[1] - p[0]).normalized();
+    const Eigen::Vector3d e = std::abs(t0.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    const std::vector<TubeFrame> fr = parallel_transport_frames(p, e);
+    for (std::size_t k = a.parent_branch >= 0 ? 1 : 0; k < a.nodes.size(); ++k) {
+      f[static_cast<std::size_t>(a.nodes[k])] = {fr[k].tangent, fr[k].normal};
+    }
+  }
+  return f;
+}
+
+struct SliceWork {
+  FitSlice slice;
+  std::vector<float> rho;  // inlier distances from the fitted centre
+};
+
+// Points of the slab around the plane (c, t) within distance d of c, in plane coordinates.
+void gather(const KdTree& tree, const Eigen::Vector3d& c, const NodeFrame& f, double d, double h,
+            std::vector<KdTree::Match>& scratch, std::vector<Eigen::Vector2d>& out) {
+  out.clear();
+  const std::vector<Eigen::Vector3f>& pts = tree.points();
+  const Eigen::Vector3f cf = c.cast<float>();
+  tree.radius(cf, static_cast<float>(d), scratch, false);
+  const Eigen::Vector3d b = f.t.cross(f.n);
+  for (const KdTree::Match& m : scratch) {
+    const Eigen::Vector3d q = (pts[m.first] - cf).cast<double>();
+    if (std::abs(q.dot(f.t)) > h) continue;
+    out.emplace_back(q.dot(f.n), q.dot(b));
+  }
+}
+
+SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFrame& f, double h, double spacing,
+                      const FitOptions& o, std::uint64_t seed) {
+  SliceWork w;
+  w.slice.center = c;
+  std::vector<KdTree::Match> scratch;
+  std::vector<Eigen::Vector2d> plane;
+  CircleFitOptions co;
+  co.ransac_iterations = o.ransac_iterations;
+  co.inlier_distance = std::max(1.5 * spacing, 0.004);
+  co.inlier_ratio = 0.15;
+  co.min_points = o.min_points;
+  co.min_coverage = o.min_coverage;
+  co.seed = seed;
+  double d = o.sample_distance;
+  if (!(d > 0)) {
+    // Adaptive: a few times the distance to the 5th nearest point (about the radius when the
+    // node is inside the branch), at least 8 spacings.
+    std::uint32_t idx[5];
+    float sq[5];
+    const std::size_t k = tree.knn(c.cast<float>(), 5, idx, sq);
+    if (k == 0) return w;
+    d = std::max(3.0 * std::sqrt(static_cast<double>(sq[k - 1])), 8.0 * spacing);
+  }
+  gather(tree, c, f, d, h, scratch, plane);
+  w.slice.points = plane.size();
+  co.max_radius = d;
+  co.max_center_offset = 0.75 * d;
+  std::optional<CircleFit> fit = fit_circle(plane, co);
+  if (!fit) return w;
+  const Eigen::Vector3d b = f.t.cross(f.n);
+  Eigen::Vector3d centre = c + fit->center.x() * f.n + fit->center.y() * b;
+  if (!(o.sample_distance > 0)) {
+    // Second round around the fitted centre, with a ball just larger than the circle, so points
+    // of neighbouring branches drop out.
+    const double thr = std::max(co.inlier_distance, co.inlier_ratio * fit->radius);
+    const double d2 = std::min(d, 1.5 * fit->radius + 2.0 * thr);
+    gather(tree, centre, f, d2, h, scratch, plane);
+    CircleFitOptions co2 = co;
+    co2.max_radius = d2;
+    co2.max_center_offset = 0.5 * fit->radius + thr;
+    std::optional<CircleFit> fit2 = fit_circle(plane, co2);
+    if (fit2) {
+      centre += fit2->center.x() * f.n + fit2->center.y() * b;
+      fit = std::move(fit2);
+      w.slice.points = plane.size();
+    }
+  }
+  w.slice.sampled = true;
+  w.slice.direct_radius = fit->radius;
+  w.slice.direct_residual = fit->residual;
+  w.slice.coverage = fit->coverage;
+  w.slice.inliers = fit->inliers;
+  w.slice.center = centre;
+  w.rho = std::move(fit->inlier_distances);
+  return w;
+}
+
+// Pool adjacent violators (Ayer et al. 1955): the weighted least-squares non-increasing fit.
+std::vector<double> isotonic_non_increasing(const std::vector<double>& v, const std::vector<double>& w) {
+  struct Block {
+    double sum, weight;
+    std::size_t count;
+  };
+  std::vector<Block> blocks;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    blocks.push_back({v[i] * w[i], w[i], 1});
+    while (blocks.size() > 1) {
+      const Block& b = blocks.back();
+      const Block& a = blocks[blocks.size() - 2];
+      if (a.sum / a.weight >= b.sum / b.weight) break;
+      const Block merged{a.sum + b.sum, a.weight + b.weight, a.count + b.count};
+      blocks.pop_back();
+      blocks.back() = merged;
+    }
+  }
+  std::vector<double> out;
+  out.reserve(v.size());
+  for (const Block& b : blocks) out.insert(out.end(), b.count, b.sum / b.weight);
+  return out;
+}
+
+// Edge length in the subtree of every node (the length the node "carries").
+std::vector<double> subtree_length(const Skeleton& s) {
+  std::vector<double> len(s.size(), 0.0);
+  const std::vector<int> order = s.preorder();
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    const SkeletonNode& n = s.node(*it);
+    if (n.parent >= 0) {
+      len[static_cast<std::size_t>(n.parent)] += len[static_cast<std::size_t>(*it)] +
+                                                  (n.position - s.node(n.parent).position).norm();
+    }
+  }
+  return len;
+}
+
+}  // namespace
+
+ResidualStats residual_stats(std::vector<double> v) {
+  ResidualStats r;
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  r.count = v.size();
+  if (v.empty()) return r;
+  double sum = 0;
+  for (double x : v) sum += x;
+  r.mean = sum / static_cast<double>(v.size());
+  r.max = *std::max_element(v.begin(), v.end());
+  r.min = *std::min_element(v.begin(), v.end());
+  r.median = median_of(std::move(v));
+  return r;
+}
+
+Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& o) {
+  if (slices.size() != skeleton.size()) throw InternalError("sweep", "one slice per node expected");
+  Skeleton out = skeleton;
+  if (skeleton.empty()) return out;
+  const std::vector<Branch> axes = skeleton.axes();
+  const std::vector<double> carried = subtree_length(skeleton);
+  std::vector<double> r(skeleton.size(), kNaN);
+  for (const Branch& axis : axes) {
+    const std::vector<int>& nodes = axis.nodes;
+    const bool lateral = axis.parent_branch >= 0;
+    const std::size_t first = lateral ? 1 : 0;
+    if (nodes.size() <= first) continue;
+    const std::size_t m = nodes.size() - first;
+    auto slice = [&](std::size_t k) -> FitSlice& { return slices[static_cast<std::size_t>(nodes[first + k])]; };
+    std::vector<double> s(m, 0.0);  // arc length
+    for (std::size_t k = 1; k < m; ++k) {
+      s[k] = s[k - 1] + (skeleton.node(nodes[first + k]).position - skeleton.node(nodes[first + k - 1]).position).norm();
+    }
+    const double parent_r = lateral ? r[static_cast<std::size_t>(nodes[0])] : INFINITY;
+    // Consistency with the neighbours: the median of the sampled radii in a window.
+    std::vector<std::size_t> known;
+    for (std::size_t k = 0; k < m; ++k) {
+      FitSlice& sl = slice(k);
+      sl.consistent = false;
+      sl.added = false;
+      if (!sl.sampled || !std::isfinite(sl.direct_radius)) continue;
+      std::vector<double> win;
+      const std::size_t lo = k >= static_cast<std::size_t>(o.window) ? k - static_cast<std::size_t>(o.window) : 0;
+      const std::size_t hi = std::min(m - 1, k + static_cast<std::size_t>(o.window));
+      for (std::size_t j = lo; j <= hi; ++j) {
+        if (slice(j).sampled && std::isfinite(slice(j).direct_radius)) win.push_back(slice(j).direct_radius);
+      }
+      const double med = median_of(win);
+      const bool ok = std::abs(sl.direct_radius - med) <= o.consistency * med;
+      if (ok) {
+        sl.consistent = true;
+        known.push_back(k);
+      }
+    }
+    std::vector<double> v(m), w(m, 0.05);
+    const double tip = std::isfinite(parent_r) ? std::min(o.tip_radius, parent_r) : o.tip_radius;
+    if (known.empty()) {
+      // No sample: the pipe model from the parent (r^2 proportional to the carried length).
+      double base = std::isfinite(parent_r) ? parent_r : 10.0 * o.tip_radius;
+      if (lateral) {
+        const double here = carried[static_cast<std::size_t>(nodes[1])] +
+                            (skeleton.node(nodes[1]).position - skeleton.node(nodes[0]).position).norm();
+        const double total = std::max(carried[static_cast<std::size_t>(nodes[0])], 1e-12);
+        base = std::min(parent_r * std::sqrt(std::clamp(here / total, 0.0, 1.0)), o.child_ratio * parent_r);
+      }
+      base = std::max(base, tip);
+      const double len = s.back();
+      for (std::size_t k = 0; k < m; ++k) {
+        v[k] = len > 0 ? base + (tip - base) * s[k] / len : base;
+        slice(k).added = true;
+      }
+    } else {
+      for (std::size_t k : known) {
+        v[k] = slice(k).direct_radius;
+        w[k] = 1.0;
+      }
+      for (std::size_t k = 0; k < known.front(); ++k) v[k] = v[known.front()];
+      for (std::size_t q = 0; q + 1 < known.size(); ++q) {
+        const std::size_t a = known[q], b = known[q + 1];
+        for (std::size_t k = a + 1; k < b; ++k) {
+          const double u = (s[k] - s[a]) / std::max(s[b] - s[a], 1e-12);
+          v[k] = v[a] + u * (v[b] - v[a]);
+        }
+      }
+      // Free end: a linear taper from the last sample to the tip radius.
+      const std::size_t last = known.back();
+      const double end_r = std::min(tip, v[last]);
+      for (std::size_t k = last + 1; k < m; ++k) {
+        const double u = (s[k] - s[last]) / std::max(s[m - 1] - s[last], 1e-12);
+        v[k] = v[last] + u * (end_r - v[last]);
+      }
+      v = isotonic_non_increasing(v, w);
+    }
+    if (lateral && v[0] > parent_r) {
+      const double cap = o.child_ratio * parent_r;
+      for (double& x : v) x = std::min(x, cap);
+    }
+    for (std::size_t k = 0; k < m; ++k) {
+      const int id = nodes[first + k];
+      r[static_cast<std::size_t>(id)] = v[k];
+      slice(k).swept_radius = v[k];
+      out.node(id).radius = v[k];
+      if (slice(k).consistent && o.recenter) {
+        // Move the node to the circle centre (limited, so a bad centre cannot drag it far).
+        const Eigen::Vector3d shift = slice(k).center - skeleton.node(id).position;
+        if (shift.norm() <= std::max(slice(k).direct_radius, 1e-9)) out.node(id).position = slice(k).center;
+      }
+    }
+  }
+  // A single-node skeleton has no axis.
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    if (!std::isfinite(r[i])) {
+      r[i] = slices[i].sampled ? slices[i].direct_radius : o.tip_radius;
+      slices[i].swept_radius = r[i];
+      out.node(static_cast<int>(i)).radius = r[i];
+    }
+  }
+  return out;
+}
+
+FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const FitOptions& o, Progress& progress,
+                       Report& report, const std::string& cloud_source, const std::string& skeleton_source) {
+  if (cloud.size() < 10) throw InputError(cloud_source, "too few points to fit (" + std::to_string(cloud.size()) + ")");
+  if (skeleton.size() < 2) throw InputError(skeleton_source, "the skeleton needs at least two nodes");
+  skeleton.validate(skeleton_source);
+  if (o.min_points < 3) throw InputError("fit options", "min_points must be at least 3");
+  if (!(o.child_ratio > 0 && o.child_ratio <= 1)) throw InputError("fit options", "child_ratio must be in (0, 1]");
+  if (!(o.tip_radius > 0)) throw InputError("fit options", "tip radius must be positive");
+  if (o.window < 1) throw InputError("fit options", "window must be at least 1");
+  FitResult res;
+  const auto t0 = std::chrono::steady_clock::now();
+  // Work relative to the cloud's origin (float precision near the data).
+  Skeleton local = skeleton;
+  for (std::size_t i = 0; i < local.size(); ++i) local.node(static_cast<int>(i)).position -= cloud.origin();
+  KdTree tree;
+  {
+    auto st = report.stage("fit/index");
+    tree.build(cloud.positions());
+  }
+  const double spacing = std::max(estimate_spacing(tree, 2000, o.seed), 1e-6);
+  res.spacing = spacing;
+  const std::vector<Branch> axes = local.axes();
+  // Slab: half the median edge, at least 1.5 spacings so thin twigs still get points.
+  std::vector<double> edges;
+  for (const SkeletonNode& n : local.nodes()) {
+    if (n.parent >= 0) edges.push_back((n.position - local.node(n.parent).position).norm());
+  }
+  double h = o.slice_half_width;
+  if (!(h > 0)) h = std::max(0.5 * median_of(edges), 1.5 * spacing);
+  res.slice_half_width = h;
+  const std::vector<NodeFrame> frames = node_frames(local, axes);
+  std::vector<SliceWork> work(local.size());
+  {
+    auto st = report.stage("fit/sampling");
+    progress.begin("fit: sampling cross-sections", local.size());
+    auto run = [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t i = lo; i < hi; ++i) {
+        work[i] = sample_node(tree, local.node(static_cast<int>(i)).position, frames[i], h, spacing, o,
+                              o.seed * 0x9E3779B97F4A7C15ull + i + 1);
+      }
+      progress.update(hi);
+    };
+    if (o.parallel) {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, local.size(), 16),
+                        [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
+    } else {
+      run(0, local.size());
+    }
+    progress.end();
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  res.slices.resize(local.size());
+  for (std::size_t i = 0; i < local.size(); ++i) res.slices[i] = work[i].slice;
+  std::size_t sampled = 0;
+  for (const FitSlice& s : res.slices) sampled += s.sampled;
+  if (sampled == 0) {
+    throw InputError(cloud_source, "no cross-section could be fitted at any of the " + std::to_string(local.size()) +
+                                       " skeleton nodes (no branch surface near the skeleton: is " + skeleton_source +
+                                       " from this cloud, in the same units?)");
+  }
+  Skeleton swept;
+  {
+    auto st = report.stage("fit/sweeping");
+    swept = sweep_radii(local, res.slices, o);
+  }
+  // Swept residuals over the same inlier points.
+  for (std::size_t i = 0; i < res.slices.size(); ++i) {
+    FitSlice& s = res.slices[i];
+    if (!s.sampled) continue;
+    double sum = 0;
+    for (float rho : work[i].rho) sum += std::abs(rho - s.swept_radius);
+    s.swept_residual = work[i].rho.empty() ? kNaN : sum / static_cast<double>(work[i].rho.size());
+  }
+  const auto t2 = std::chrono::steady_clock::now();
+  // Back to world coordinates.
+  for (std::size_t i = 0; i < swept.size(); ++i) {
+    swept.node(static_cast<int>(i)).position += cloud.origin();
+    res.slices[i].center += cloud.origin();
+  }
+  res.skeleton = std::move(swept);
+  // Statistics.
+  FitStats& st = res.stats;
+  st.nodes = res.slices.size();
+  st.axes = axes.size();
+  std::vector<double> sd, ss;
+  for (const FitSlice& s : res.slices) {
+    if (!s.sampled) continue;
+    ++st.sampled;
+    st.consistent += s.consistent;
+    st.kept += s.consistent && std::abs(s.swept_radius - s.direct_radius) <= 0.05 * s.direct_radius;
+    sd.push_back(s.direct_residual);
+    ss.push_back(s.swept_residual);
+  }
+  st.slice_direct = residual_stats(sd);
+  st.slice_swept = residual_stats(ss);
+  st.branch_mean_direct.assign(axes.size(), kNaN);
+  st.branch_mean_swept.assign(axes.size(), kNaN);
+  for (std::size_t a = 0; a < axes.size(); ++a) {
+    const Branch& ax = axes[a];
+    double d = 0, w = 0;
+    std::size_t n = 0;
+    bool added = true;
+    for (std::size_t k = ax.parent_branch >= 0 ? 1 : 0; k < ax.nodes.size(); ++k) {
+      const FitSlice& s = res.slices[static_cast<std::size_t>(ax.nodes[k])];
+      added = added && s.added;
+      if (!s.sampled) continue;
+      d += s.direct_residual;
+      w += s.swept_residual;
+      ++n;
+    }
+    st.added_axes += added;
+    if (n > 0) {
+      st.branch_mean_direct[a] = d / static_cast<double>(n);
+      st.branch_mean_swept[a] = w / static_cast<double>(n);
+    }
+  }
+  st.branch_direct = residual_stats(st.branch_mean_direct);
+  st.branch_swept = residual_stats(st.branch_mean_swept);
+  st.seconds_sampling = std::chrono::duration<double>(t1 - t0).count();
+  st.seconds_sweeping = std::chrono::duration<double>(t2 - t1).count();
+  // Trunk: a consistent sample in the lowest fifth of the stem.
+  res.trunk_found = false;
+  if (!axes.empty()) {
+    const std::vector<int>& stem = axes.front().nodes;
+    double len = 0;
+    std::vector<double> s(stem.size(), 0.0);
+    for (std::size_t k = 1; k < stem.size(); ++k) {
+      len += (local.node(stem[k]).position - local.node(stem[k - 1]).position).norm();
+      s[k] = len;
+    }
+    for (std::size_t k = 0; k < stem.size(); ++k) {
+      if (s[k] <= 0.2 * len + 1e-12 && res.slices[static_cast<std::size_t>(stem[k])].consistent) res.trunk_found = true;
+    }
+  }
+  return res;
+}
+
+namespace {
+
+std::string pct(double a, double b) {
+  char buf[32];
+  if (!(a > 0)) return "-";
+  std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * (b - a) / a);
+  return buf;
+}
+
+void table(std::string& out, const char* title, const ResidualStats& d, const ResidualStats& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%s (%zu): mm       mean   median      max      min\n", title, d.count);
+  out += buf;
+  std::snprintf(buf, sizeof buf, "  direct sampling   %8.2f %8.2f %8.2f %8.2f\n", d.mean * 1e3, d.median * 1e3,
+                d.max * 1e3, d.min * 1e3);
+  out += buf;
+  std::snprintf(buf, sizeof buf, "  sweeping          %8.2f %8.2f %8.2f %8.2f\n", s.mean * 1e3, s.median * 1e3,
+                s.max * 1e3, s.min * 1e3);
+  out += buf;
+  std::snprintf(buf, sizeof buf, "  increase          %8s %8s %8s %8s\n", pct(d.mean, s.mean).c_str(),
+                pct(d.median, s.median).c_str(), pct(d.max, s.max).c_str(), pct(d.min, s.min).c_str());
+  out += buf;
+}
+
+nlohmann::json stats_json(const ResidualStats& r) {
+  return {{"mean", r.mean}, {"median", r.median}, {"max", r.max}, {"min", r.min}, {"count", r.count}};
+}
+
+double increase(double a, double b) { return a > 0 ? 100.0 * (b - a) / a : 0.0; }
+
+}  // namespace
+
+std::string residual_table(const FitStats& st) {
+  std::string out = "residual error |r_i - r_p|\n";
+  table(out, "per slice", st.slice_direct, st.slice_swept);
+  table(out, "per branch", st.branch_direct, st.branch_swept);
+  return out;
+}
+
+void report_fit(const FitResult& fit, Report& report) {
+  const FitStats& st = fit.stats;
+  report.set("fit/nodes", st.nodes);
+  report.set("fit/sampled", st.sampled);
+  report.set("fit/consistent", st.consistent);
+  report.set("fit/kept", st.kept);
+  report.set("fit/axes", st.axes);
+  report.set("fit/added_axes", st.added_axes);
+  report.set("fit/slice_half_width", fit.slice_half_width);
+  report.set("fit/spacing", fit.spacing);
+  report.set("fit/trunk_found", fit.trunk_found);
+  for (const auto& [name, d, s] : {std::tuple{"slice", st.slice_direct, st.slice_swept},
+                                   std::tuple{"branch", st.branch_direct, st.branch_swept}}) {
+    const std::string k = std::string("fit/residual/") + name;
+    report.set(k + "/direct", stats_json(d));
+    report.set(k + "/swept", stats_json(s));
+    report.set(k + "/increase_percent", nlohmann::json{{"mean", increase(d.mean, s.mean)},
+                                                       {"median", increase(d.median, s.median)},
+                                                       {"max", increase(d.max, s.max)},
+                                                       {"min", increase(d.min, s.min)}});
+  }
+  nlohmann::json per_branch = nlohmann::json::array();
+  for (std::size_t a = 0; a < st.branch_mean_direct.size(); ++a) {
+    const double d = st.branch_mean_direct[a], s = st.branch_mean_swept[a];
+    per_branch.push_back({{"axis", a}, {"direct", std::isfinite(d) ? nlohmann::json(d) : nlohmann::json()},
+                          {"swept", std::isfinite(s) ? nlohmann::json(s) : nlohmann::json()}});
+  }
+  report.set("fit/residual/per_branch", per_branch);
+}
+
+CylinderModel fit_cylinder_model(const FitResult& fit) {
+  const Skeleton& sk = fit.skeleton;
+  CylinderModel model = CylinderModel::from_skeleton(sk);
+  // The same walk as from_skeleton, to know each cylinder's two nodes.
+  std::vector<std::pair<int, int>> ends;
+  for (const Branch& axis : sk.axes()) {
+    for (std::size_t k = 1; k < axis.nodes.size(); ++k) {
+      const double len = (sk.node(axis.nodes[k]).position - sk.node(axis.nodes[k - 1]).position).norm();
+      if (len > 0.0) ends.emplace_back(axis.nodes[k - 1], axis.nodes[k]);
+    }
+  }
+  if (ends.size() != model.size()) throw InternalError("fit", "cylinder walk does not match the model");
+  for (std::size_t c = 0; c < model.size(); ++c) {
+    QsmCylinder& cyl = model.cylinders()[c];
+    const auto [p, q] = ends[c];
+    const FitSlice& a = fit.slices[static_cast<std::size_t>(p)];
+    const FitSlice& b = fit.slices[static_cast<std::size_t>(q)];
+    const bool first_of_lateral = cyl.position_in_branch == 0 && cyl.branch_order > 0;
+    cyl.radius = first_of_lateral ? b.swept_radius : 0.5 * (a.swept_radius + b.swept_radius);
+    // Slice statistics: the end node's (a junction's slice belongs to the parent).
+    std::vector<const FitSlice*> own{&b};
+    if (!first_of_lateral) own.push_back(&a);
+    double mad = 0, cov = 0, unmod = 0;
+    int n = 0;
+    for (const FitSlice* s : own) {
+      if (!s->sampled) continue;
+      mad += s->swept_residual;
+      cov += s->coverage;
+      unmod += s->direct_radius;
+      ++n;
+    }
+    cyl.added = b.added || n == 0;
+    cyl.mad = n > 0 ? mad / n : kNaN;
+    cyl.surface_coverage = n > 0 ? cov / n : 0.0;
+    cyl.unmodified_radius = n > 0 ? unmod / n : cyl.radius;
+  }
+  return model;
+}
+
+LengthUnit parse_length_unit(const std::string& text, const std::string& option) {
+  if (text == "m") return LengthUnit::Metre;
+  if (text == "cm") return LengthUnit::Centimetre;
+  if (text == "mm") return LengthUnit::Millimetre;
+  if (text == "ft") return LengthUnit::Foot;
+  if (text == "in") return LengthUnit::Inch;
+  throw InputError(option, "'" + text + "' is not a unit (m, cm, mm, ft, in)");
+}
+
+double metres_per_unit(LengthUnit u) {
+  switch (u) {
+    case LengthUnit::Metre: return 1.0;
+    case LengthUnit::Centimetre: return 0.01;
+    case LengthUnit::Millimetre: return 0.001;
+    case LengthUnit::Foot: return 0.3048;
+    case LengthUnit::Inch: return 0.0254;
+  }
+  return 1.0;
+}
+
+std::string units_warning(const PointCloud& cloud, const std::string& source) {
+  if (cloud.empty()) return "";
+  const Aabb3f b = cloud.bounds();
+  const double side = (b.max() - b.min()).cast<double>().maxCoeff();
+  char buf[512];
+  if (side > 1000.0) {
+    std::snprintf(buf, sizeof buf,
+                  "%s spans %.0f units: as metres that is no tree; if it is in millimetres pass --units mm "
+                  "(centimetres: --units cm)",
+                  source.c_str(), side);
+    return buf;
+  }
+  if (side > 120.0) {
+    std::snprintf(buf, sizeof buf,
+                  "%s spans %.0f units: as metres that is taller than any tree; if it is in feet pass --units ft "
+                  "(centimetres: --units cm)",
+                  source.c_str(), side);
+    return buf;
+  }
+  if (side < 0.1) {
+    std::snprintf(buf, sizeof buf, "%s spans only %.3g units: as metres that is smaller than a tree; check the units",
+                  source.c_str(), side);
+    return buf;
+  }
+  return "";
+}
+
+void scale_cloud(PointCloud& cloud, double f) {
+  // Rebuilt point by point in double precision, so georeferenced origins keep their digits.
+  PointCloud out;
+  out.set_origin(cloud.origin() * f);
+  out.reserve(cloud.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) out.add_world(cloud.world(i) * f);
+  out.normals() = std::move(cloud.normals());
+  out.colors() = std::move(cloud.colors());
+  out.intensity() = std::move(cloud.intensity());
+  out.set_up(cloud.up());
+  cloud = std::move(out);
+}
+
+void scale_skeleton(Skeleton& skeleton, double f) {
+  for (std::size_t i = 0; i < skeleton.size(); ++i) {
+    SkeletonNode& n = skeleton.node(static_cast<int>(i));
+    n.position *= f;
+    n.radius *= f;
+  }
+}
+
+void check_skeleton_matches(const PointCloud& cloud, const Skeleton& skeleton, const std::string& source) {
+  if (cloud.empty() || skeleton.empty()) return;
+  const Aabb3f cb = cloud.bounds();
+  const double ce = (cb.max() - cb.min()).cast<double>().norm();
+  const Aabb3d sb = skeleton.bounds();
+  const double se = (sb.max() - sb.min()).norm();
+  char buf[512];
+  if (se > 0 && ce > 0 && (se > 5.0 * ce || se < 0.05 * ce)) {
+    std::snprintf(buf, sizeof buf,
+                  "the skeleton spans %.3g m but the cloud %.3g m (ratio %.3g): other units? (fit both in metres, "
+                  "see --units)",
+                  se, ce, se / ce);
+    throw InputError(source, buf);
+  }
+  KdTree tree(cloud.positions());
+  std::vector<double> d;
+  const std::size_t step = std::max<std::size_t>(1, skeleton.size() / 500);
+  for (std::size_t i = 0; i < skeleton.size(); i += step) {
+    const Eigen::Vector3f q = (skeleton.node(static_cast<int>(i)).position - cloud.origin()).cast<float>();
+    d.push_back(std::sqrt(static_cast<double>(tree.nearest(q).second)));
+  }
+  const double med = median_of(d);
+  const double limit = std::max(0.1 * ce, 0.3);
+  if (med > limit) {
+    std::snprintf(buf, sizeof buf,
+                  "the skeleton does not match the cloud: its median node lies %.3g m from the nearest point "
+                  "(limit %.3g m; the cloud spans %.3g m). Is it in the cloud's frame and units?",
+                  med, limit, ce);
+    throw InputError(source, buf);
+  }
+}
+
+}  // namespace treerecon
