@@ -22,9 +22,12 @@ demo: release
 	$(CLI) mesh examples/skeleton_oak.json -o $(OUT)/skeleton_oak.glb --lod --report $(OUT)/mesh_report.json
 	$(CLI) clean examples/scan_small.xyz -o $(OUT)/scan_clean.ply --normals --report $(OUT)/clean_report.json
 	$(CLI) skeleton $(OUT)/scan_clean.ply -o $(OUT)/scan_skeleton.ply --report $(OUT)/skeleton_report.json
+	$(CLI) cloud examples/scan_small.xyz -o $(OUT)/scan_tree.glb --qsm $(OUT)/scan_cylinders.csv \
+	    --error-map $(OUT)/scan_errors.ply --report $(OUT)/cloud_report.json
 	$(CLI) info $(OUT)/tree.glb
 	@echo "demo outputs in $(OUT)/: tree.glb (grown from examples/tree_mask.png, 3 LODs) + tree_preview.png," \
-	      "volume.json + volume.png, skeleton_oak.glb, scan_clean.ply, scan_skeleton.ply, *_report.json"
+	      "volume.json + volume.png, skeleton_oak.glb, scan_clean.ply, scan_skeleton.ply," \
+	      "scan_tree.glb + scan_cylinders.csv + scan_errors.ply (treerecon cloud), *_report.json"
 
 test: deps
 	cmake --preset dev

@@ -16,10 +16,23 @@ constexpr int kSectors = 16;
 
 double threshold(const CircleFitOptions& o, double r) { return std::max(o.inlier_distance, o.inlier_ratio * r); }
 
-std::size_t count_inliers(const std::vector<Eigen::Vector2d>& pts, const Eigen::Vector2d& c, double r, double thr) {
-  std::size_t n = 0;
-  for (const Eigen::Vector2d& p : pts) n += std::abs((p - c).norm() - r) <= thr;
-  return n;
+struct Score {
+  std::size_t inliers = 0, interior = 0;
+  double value() const { return static_cast<double>(inliers) - 2.0 * static_cast<double>(interior); }
+};
+
+Score score(const std::vector<Eigen::Vector2d>& pts, const Eigen::Vector2d& c, double r, double thr) {
+  Score s;
+  for (const Eigen::Vector2d& p : pts) {
+    const double rho = (p - c).norm();
+    s.inliers += std::abs(rho - r) <= thr;
+    s.interior += rho < 0.5 * r;
+  }
+  return s;
+}
+
+bool acceptable(const CircleFitOptions& o, const Eigen::Vector2d& c, double r) {
+  return r <= o.max_radius && c.norm() <= o.max_center_offset && r >= o.min_radius_over_threshold * o.inlier_distance;
 }
 
 // Gauss-Newton on the geometric distance; returns false if the system degenerates.
@@ -66,6 +79,7 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
   Rng rng(o.seed);
   Eigen::Vector2d best_c = Eigen::Vector2d::Zero();
   double best_r = 0;
+  double best_score = 0;
   std::size_t best_count = 0;
   for (int it = 0; it < o.ransac_iterations; ++it) {
     const std::size_t i = rng.below(n), j = rng.below(n), k = rng.below(n);
@@ -73,10 +87,11 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
     const auto circle = circle_through(pts[i], pts[j], pts[k]);
     if (!circle) continue;
     const auto& [c, r] = *circle;
-    if (r > o.max_radius || c.norm() > o.max_center_offset) continue;
-    const std::size_t count = count_inliers(pts, c, r, threshold(o, r));
-    if (count > best_count) {
-      best_count = count;
+    if (!acceptable(o, c, r)) continue;
+    const Score sc = score(pts, c, r, threshold(o, r));
+    if (sc.value() > best_score) {
+      best_score = sc.value();
+      best_count = sc.inliers;
       best_c = c;
       best_r = r;
     }
@@ -99,16 +114,18 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
     c = c2;
     r = r2;
   }
-  if (!(r > 0) || r > o.max_radius || c.norm() > o.max_center_offset) return std::nullopt;
+  if (!(r > 0) || !acceptable(o, c, r)) return std::nullopt;
   CircleFit f;
   f.center = c;
   f.radius = r;
   const double thr = threshold(o, r);
   unsigned sectors = 0;
   double sum = 0;
+  std::size_t interior = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Eigen::Vector2d d = pts[i] - c;
     const double rho = d.norm();
+    interior += rho < 0.5 * r;
     if (std::abs(rho - r) > thr) continue;
     sum += std::abs(rho - r);
     f.inlier_distances.push_back(static_cast<float>(rho));
@@ -118,6 +135,7 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
   }
   f.inliers = f.inlier_distances.size();
   if (f.inliers < o.min_points) return std::nullopt;
+  if (static_cast<double>(interior) > o.max_interior_share * static_cast<double>(f.inliers)) return std::nullopt;
   f.residual = sum / static_cast<double>(f.inliers);
   f.coverage = static_cast<double>(__builtin_popcount(sectors)) / kSectors;
   if (f.coverage < o.min_coverage) return std::nullopt;

@@ -81,7 +81,7 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   std::vector<Eigen::Vector2d> plane;
   CircleFitOptions co;
   co.ransac_iterations = o.ransac_iterations;
-  co.inlier_distance = std::max(1.5 * spacing, 0.004);
+  co.inlier_distance = std::max(spacing, 0.003);
   co.inlier_ratio = 0.15;
   co.min_points = o.min_points;
   co.min_coverage = o.min_coverage;
@@ -94,7 +94,7 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
     float sq[5];
     const std::size_t k = tree.knn(c.cast<float>(), 5, idx, sq);
     if (k == 0) return w;
-    d = std::max(3.0 * std::sqrt(static_cast<double>(sq[k - 1])), 8.0 * spacing);
+    d = std::max(3.0 * std::sqrt(static_cast<double>(sq[k - 1])), 5.0 * spacing);
   }
   gather(tree, c, f, d, h, scratch, plane);
   w.slice.points = plane.size();
@@ -128,30 +128,6 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   w.slice.center = centre;
   w.rho = std::move(fit->inlier_distances);
   return w;
-}
-
-// Pool adjacent violators (Ayer et al. 1955): the weighted least-squares non-increasing fit.
-std::vector<double> isotonic_non_increasing(const std::vector<double>& v, const std::vector<double>& w) {
-  struct Block {
-    double sum, weight;
-    std::size_t count;
-  };
-  std::vector<Block> blocks;
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    blocks.push_back({v[i] * w[i], w[i], 1});
-    while (blocks.size() > 1) {
-      const Block& b = blocks.back();
-      const Block& a = blocks[blocks.size() - 2];
-      if (a.sum / a.weight >= b.sum / b.weight) break;
-      const Block merged{a.sum + b.sum, a.weight + b.weight, a.count + b.count};
-      blocks.pop_back();
-      blocks.back() = merged;
-    }
-  }
-  std::vector<double> out;
-  out.reserve(v.size());
-  for (const Block& b : blocks) out.insert(out.end(), b.count, b.sum / b.weight);
-  return out;
 }
 
 // Edge length in the subtree of every node (the length the node "carries").
@@ -203,6 +179,18 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       s[k] = s[k - 1] + (skeleton.node(nodes[first + k]).position - skeleton.node(nodes[first + k - 1]).position).norm();
     }
     const double parent_r = lateral ? r[static_cast<std::size_t>(nodes[0])] : INFINITY;
+    // The pipe model's radius at each node of a lateral (r^2 proportional to the length carried,
+    // Shinozaki et al. 1964): a sample far above it is not consistent with the parent.
+    std::vector<double> pipe(m, INFINITY);
+    if (lateral) {
+      const double total = std::max(carried[static_cast<std::size_t>(nodes[0])], 1e-12);
+      for (std::size_t k = 0; k < m; ++k) {
+        const int id = nodes[first + k];
+        const double here = carried[static_cast<std::size_t>(id)] +
+                            (skeleton.node(id).position - skeleton.node(skeleton.node(id).parent).position).norm();
+        pipe[k] = parent_r * std::sqrt(std::clamp(here / total, 0.0, 1.0));
+      }
+    }
     // Consistency with the neighbours: the median of the sampled radii in a window.
     std::vector<std::size_t> known;
     for (std::size_t k = 0; k < m; ++k) {
@@ -217,23 +205,18 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         if (slice(j).sampled && std::isfinite(slice(j).direct_radius)) win.push_back(slice(j).direct_radius);
       }
       const double med = median_of(win);
-      const bool ok = std::abs(sl.direct_radius - med) <= o.consistency * med;
+      const bool ok = std::abs(sl.direct_radius - med) <= o.consistency * med && sl.direct_radius <= o.pipe_tolerance * pipe[k];
       if (ok) {
         sl.consistent = true;
         known.push_back(k);
       }
     }
-    std::vector<double> v(m), w(m, 0.05);
+    std::vector<double> v(m);
     const double tip = std::isfinite(parent_r) ? std::min(o.tip_radius, parent_r) : o.tip_radius;
     if (known.empty()) {
       // No sample: the pipe model from the parent (r^2 proportional to the carried length).
       double base = std::isfinite(parent_r) ? parent_r : 10.0 * o.tip_radius;
-      if (lateral) {
-        const double here = carried[static_cast<std::size_t>(nodes[1])] +
-                            (skeleton.node(nodes[1]).position - skeleton.node(nodes[0]).position).norm();
-        const double total = std::max(carried[static_cast<std::size_t>(nodes[0])], 1e-12);
-        base = std::min(parent_r * std::sqrt(std::clamp(here / total, 0.0, 1.0)), o.child_ratio * parent_r);
-      }
+      if (lateral) base = std::min(pipe[0], o.child_ratio * parent_r);
       base = std::max(base, tip);
       const double len = s.back();
       for (std::size_t k = 0; k < m; ++k) {
@@ -241,9 +224,15 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         slice(k).added = true;
       }
     } else {
-      for (std::size_t k : known) {
-        v[k] = slice(k).direct_radius;
-        w[k] = 1.0;
+      // Consistent samples, smoothed by the median of their consistent neighbours in the window
+      // (so the monotone pass below does not ratchet down on noise).
+      for (std::size_t q = 0; q < known.size(); ++q) {
+        std::vector<double> win;
+        for (std::size_t j : known) {
+          const std::size_t gap = j > known[q] ? j - known[q] : known[q] - j;
+          if (gap <= static_cast<std::size_t>(o.window)) win.push_back(slice(j).direct_radius);
+        }
+        v[known[q]] = median_of(win);
       }
       for (std::size_t k = 0; k < known.front(); ++k) v[k] = v[known.front()];
       for (std::size_t q = 0; q + 1 < known.size(); ++q) {
@@ -260,7 +249,12 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         const double u = (s[k] - s[last]) / std::max(s[m - 1] - s[last], 1e-12);
         v[k] = v[last] + u * (end_r - v[last]);
       }
-      v = isotonic_non_increasing(v, w);
+    }
+    // Depth first along the axis: a node thicker than its predecessor is clamped to it when
+    // within the consistency tolerance, else set to child_ratio x the predecessor (the method's
+    // 0.85 rule); radii never grow towards the tip.
+    for (std::size_t k = 1; k < m; ++k) {
+      if (v[k] > v[k - 1]) v[k] = v[k] > (1.0 + o.consistency) * v[k - 1] ? o.child_ratio * v[k - 1] : v[k - 1];
     }
     if (lateral && v[0] > parent_r) {
       const double cap = o.child_ratio * parent_r;

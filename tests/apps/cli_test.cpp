@@ -122,9 +122,14 @@ TEST(Cli, EveryBadInputGivesOneClearError) {
     if (entry.path().filename() == "README.md") continue;
     const std::string name = entry.path().filename().string();
     const bool growth = name.rfind("growth_", 0) == 0;
-    const bool skeleton = !growth && (entry.path().extension() == ".json" || name.rfind("skeleton_", 0) == 0);
+    // fit_*: skeletons valid on their own but not for their cloud; the no-trunk cloud is a
+    // warning, not an error (tests/apps/cli_fit_test.cpp).
+    const bool fit = name.rfind("fit_", 0) == 0;
+    if (name == "fit_no_trunk.xyz") continue;
+    const bool skeleton = !growth && !fit && (entry.path().extension() == ".json" || name.rfind("skeleton_", 0) == 0);
     std::string cmd = "--quiet info " + path;
     if (skeleton) cmd = "--quiet mesh " + path + " -o " + (dir / "out.glb").string();
+    if (fit) cmd = "--quiet fit " + test::fixture("fit/two_cylinders.xyz") + " --skeleton " + path + " -o " + (dir / "out.glb").string();
     if (growth) cmd = "--quiet image " + examples("tree_mask.png") + " -o " + (dir / "out.glb").string() + " --species " + path;
     const auto r = run_cli(cmd);
     EXPECT_EQ(r.exit_code, 1) << cmd << "\n" << r.err;

@@ -77,7 +77,7 @@ HandSkeleton hand_skeleton() {
   const int a2 = h.s.add_node({2, 0, 3}, 0, h.a1);
   h.a3 = h.s.add_node({3, 0, 3}, 0, a2);
   h.b1 = h.s.add_node({0, 1, 4}, 0, stem[4]);
-  h.b2 = h.s.add_node({0, 2, 4}, 0, h.b1);
+  h.b2 = h.s.add_node({0, 1.5, 4}, 0, h.b1);
   h.slices.resize(h.s.size());
   const double direct[7] = {0.10, 0.10, 0.30, -1, 0.09, 0.08, -1};
   for (int i = 0; i < 7; ++i) {
@@ -97,13 +97,15 @@ TEST(Sweep, RulesOnHandMadeSkeleton) {
   HandSkeleton h = hand_skeleton();
   FitOptions o;
   o.tip_radius = 0.004;
+  o.pipe_tolerance = 1e9;  // this test is about the 0.85 rule (see PipeModelRejectsThickLaterals)
   const Skeleton out = sweep_radii(h.s, h.slices, o);
   auto r = [&](int id) { return out.node(id).radius; };
-  // Consistent samples kept.
+  // Consistent samples kept (smoothed by the median of their consistent neighbours: n5 sees
+  // n4 and itself).
   EXPECT_DOUBLE_EQ(r(0), 0.10);
   EXPECT_DOUBLE_EQ(r(1), 0.10);
   EXPECT_DOUBLE_EQ(r(4), 0.09);
-  EXPECT_DOUBLE_EQ(r(5), 0.08);
+  EXPECT_DOUBLE_EQ(r(5), 0.085);
   // The spike at n2 is inconsistent: replaced by interpolation between n1 and n4 (as is n3).
   EXPECT_FALSE(h.slices[2].consistent);
   EXPECT_NEAR(r(2), 0.10 - 0.01 / 3, 1e-12);
@@ -113,9 +115,9 @@ TEST(Sweep, RulesOnHandMadeSkeleton) {
   // Lateral A is thicker than its parent: 0.85 x the parent's radius at the junction.
   EXPECT_NEAR(r(h.a1), 0.85 * r(3), 1e-12);
   EXPECT_NEAR(r(h.a3), 0.85 * r(3), 1e-12);
-  // Lateral B had no samples: the pipe model, r = r_parent sqrt(2 m / 4 m), then the taper.
+  // Lateral B had no samples: the pipe model, r = r_parent sqrt(1.5 m / 3.5 m), then the taper.
   EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.b1)].added);
-  EXPECT_NEAR(r(h.b1), 0.09 * std::sqrt(0.5), 1e-12);
+  EXPECT_NEAR(r(h.b1), 0.09 * std::sqrt(1.5 / 3.5), 1e-12);
   EXPECT_DOUBLE_EQ(r(h.b2), 0.004);
   // Nothing grows towards the tips.
   for (std::size_t i = 0; i < out.size(); ++i) {
@@ -124,16 +126,35 @@ TEST(Sweep, RulesOnHandMadeSkeleton) {
   }
 }
 
-TEST(Sweep, IsotonicWhenSamplesGrowAlongTheAxis) {
+TEST(Sweep, PipeModelRejectsThickLaterals) {
+  HandSkeleton h = hand_skeleton();
+  const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
+  // A carries 3 m of the 7.5 m beyond n3: the pipe model gives r(n3) sqrt(3 / 7.5); its 0.2 m
+  // samples are more than 1.5 x that, so none is consistent and A takes the pipe radius.
+  EXPECT_FALSE(h.slices[static_cast<std::size_t>(h.a1)].consistent);
+  EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.a1)].added);
+  EXPECT_NEAR(out.node(h.a1).radius, out.node(3).radius * std::sqrt(3.0 / 7.5), 1e-12);
+  EXPECT_DOUBLE_EQ(out.node(h.a3).radius, 0.004);
+}
+
+TEST(Sweep, SmoothedAndNonIncreasingAlongAnAxis) {
   Skeleton s;
   int prev = -1;
-  for (int i = 0; i < 4; ++i) prev = s.add_node({0, 0, double(i)}, 0, prev);
-  std::vector<FitSlice> sl(4);
-  const double d[4] = {0.10, 0.11, 0.10, 0.11};  // all consistent, but not non-increasing
-  for (int i = 0; i < 4; ++i) sl[static_cast<std::size_t>(i)].sampled = true, sl[static_cast<std::size_t>(i)].direct_radius = d[i];
+  for (int i = 0; i < 8; ++i) prev = s.add_node({0, 0, double(i)}, 0, prev);
+  std::vector<FitSlice> sl(8);
+  // Noise on 10 cm, then a jump to 20 cm (thicker than the parent by more than the tolerance).
+  const double d[8] = {0.10, 0.11, 0.10, 0.11, 0.20, 0.20, 0.20, 0.20};
+  for (int i = 0; i < 8; ++i) sl[static_cast<std::size_t>(i)].sampled = true, sl[static_cast<std::size_t>(i)].direct_radius = d[i];
   const Skeleton out = sweep_radii(s, sl, FitOptions{});
-  // Pool adjacent violators: all four pool to the mean 0.105.
-  for (int i = 0; i < 4; ++i) EXPECT_NEAR(out.node(i).radius, 0.105, 1e-12);
+  // Window medians: {.10,.11,.10,.11} -> .105 (n0), .11 (n1 sees .20 too), then the monotone pass.
+  EXPECT_NEAR(out.node(0).radius, 0.105, 1e-12);
+  EXPECT_NEAR(out.node(1).radius, 0.105, 1e-12);  // .11 > .105 within 25 %: clamped
+  EXPECT_NEAR(out.node(2).radius, 0.105, 1e-12);
+  // n4's median is .20 > 1.25 x its predecessor: 0.85 x the predecessor; so on (each .20 jumps).
+  const double r3 = out.node(3).radius;
+  EXPECT_LE(r3, 0.105 + 1e-12);
+  EXPECT_NEAR(out.node(4).radius, 0.85 * r3, 1e-12);
+  for (int i = 1; i < 8; ++i) EXPECT_LE(out.node(i).radius, out.node(i - 1).radius + 1e-12);
 }
 
 TEST(FitCylinderModel, VolumeOfKnownCylinderTree) {

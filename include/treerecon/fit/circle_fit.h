@@ -19,6 +19,12 @@ struct CircleFitOptions {
   double max_radius = 1e30;     // circles larger than this are rejected
   double max_center_offset = 1e30;  // centres farther than this from (0, 0) are rejected
   double min_coverage = 0.25;   // share of 16 angular sectors holding an inlier (0.25 = 90 deg)
+  // A branch section is hollow: circles with more than this share (of the inlier count) of
+  // points well inside (rho < r / 2) are rejected, and RANSAC scores inliers - 2 x interior.
+  // This rejects large circles laid through several neighbouring twigs.
+  double max_interior_share = 0.2;
+  // Circles smaller than this x inlier_distance are unresolved by the points: rejected.
+  double min_radius_over_threshold = 2.0;
   std::uint64_t seed = 1;
 };
 

@@ -5,10 +5,10 @@
 //     points near the node and near the plane, projected onto it; a circle by RANSAC and least
 //     squares (circle_fit.h). Nodes without enough points on a long enough arc are unsampled.
 //  2. sweeping: a depth-first pass from the root along every axis: samples inconsistent with
-//     their neighbours (median of a window) are dropped, gaps interpolated, radii made
-//     non-increasing towards the tips (isotonic regression), a lateral thicker than its parent
-//     set to 0.85 x the parent, free ends tapered to a tip radius, axes without any sample given
-//     a radius from the parent by the pipe model (r^2 proportional to the length carried).
+//     their neighbours (median of a window) or far above the pipe model are dropped, gaps
+//     interpolated, a node thicker than its predecessor clamped to it (or set to 0.85 x it when
+//     much thicker), free ends tapered to a tip radius, axes without any sample given a radius
+//     from the parent by the pipe model (r^2 proportional to the length carried).
 //  3. residuals per slice, branch and tree, for the direct and the swept radii.
 #include <cstdint>
 #include <limits>
@@ -35,6 +35,9 @@ struct FitOptions {
   double child_ratio = 0.85;      // a lateral thicker than its parent gets this x the parent
   double consistency = 0.25;      // a sample within this share of its neighbours' median is kept
   int window = 3;                 // neighbours on each side for that median
+  // A lateral's sample above this x the pipe model's radius (from the parent, r^2 proportional
+  // to the length carried) is not consistent with its parent.
+  double pipe_tolerance = 1.5;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)

@@ -1,0 +1,77 @@
+// Fit benchmarks (bench/results/fit.md): radius error per branch and total volume on synthetic
+// trees with known radii and 3 mm noise (skeletonize + fit, default options), and the time of
+// the fit stage. End-to-end timings of `treerecon cloud` on the shared clouds: bench/fit_cloud.sh.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+#include "treerecon/core/progress.h"
+#include "treerecon/core/report.h"
+#include "treerecon/fit/fit.h"
+#include "treerecon/skeleton/compare.h"
+#include "treerecon/skeleton/skeletonize.h"
+#include "treerecon/skeleton/synthetic_tree.h"
+
+namespace {
+
+using namespace treerecon;
+
+// Median swept radius of the nodes along the middle 80 % of a true cylinder (NaN if < 2 nodes).
+double recovered_radius(const Skeleton& s, const AxisSegment& c) {
+  std::vector<double> r;
+  const Eigen::Vector3d d = c.b - c.a;
+  for (const SkeletonNode& n : s.nodes()) {
+    const double u = (n.position - c.a).dot(d) / d.squaredNorm();
+    if (u < 0.1 || u > 0.9 || point_segment_distance(n.position, c.a, c.b) > 0.5 * c.radius) continue;
+    r.push_back(n.radius);
+  }
+  if (r.size() < 2) return NAN;
+  std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+  return r[r.size() / 2];
+}
+
+void BM_SyntheticRadius(benchmark::State& state) {
+  SyntheticAxisTreeOptions o;
+  o.points = static_cast<std::size_t>(state.range(1));
+  o.noise = 0.003;
+  o.seed = static_cast<std::uint64_t>(state.range(0));
+  const SyntheticAxisTree t = make_synthetic_axis_tree(o);
+  Report report;
+  const Skeleton sk = skeletonize(t.cloud, "synthetic", SkeletonOptions{}, Progress::silent(), report);
+  FitResult fit;
+  for (auto _ : state) fit = fit_skeleton(t.cloud, sk, FitOptions{}, Progress::silent(), report);
+  double worst = 0, sum = 0, truth_volume = 0;
+  int n = 0, missing = 0;
+  for (const AxisSegment& c : t.axes) {
+    truth_volume += std::numbers::pi * c.radius * c.radius * (c.b - c.a).norm();
+    if (c.radius < 0.02 - 1e-9) continue;
+    const double r = recovered_radius(fit.skeleton, c);
+    if (!std::isfinite(r)) {
+      ++missing;
+      continue;
+    }
+    const double e = std::abs(r - c.radius) / c.radius;
+    worst = std::max(worst, e);
+    sum += e;
+    ++n;
+  }
+  const double volume = fit_cylinder_model(fit).summary().total_volume;
+  state.counters["branches_r2cm"] = n;
+  state.counters["missing"] = missing;
+  state.counters["radius_err_max"] = worst;
+  state.counters["radius_err_mean"] = n ? sum / n : 0;
+  state.counters["volume_err"] = (volume - truth_volume) / truth_volume;
+  state.counters["sampled_share"] = static_cast<double>(fit.stats.sampled) / static_cast<double>(fit.stats.nodes);
+  state.counters["residual_direct_mm"] = fit.stats.slice_direct.mean * 1e3;
+  state.counters["residual_swept_mm"] = fit.stats.slice_swept.mean * 1e3;
+}
+BENCHMARK(BM_SyntheticRadius)
+    ->ArgsProduct({{1, 2, 3, 4, 5}, {20000, 80000}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
+
+}  // namespace
