@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <numbers>
 
 #include "treerecon/core/progress.h"
@@ -54,6 +55,10 @@ void BM_SyntheticRadius(benchmark::State& state) {
       continue;
     }
     const double e = std::abs(r - c.radius) / c.radius;
+    if (e > 0.2 && std::getenv("FIT_BENCH_VERBOSE")) {
+      std::fprintf(stderr, "seed %d: cylinder r %.3f at (%.2f %.2f %.2f) -> %.3f\n", static_cast<int>(state.range(0)),
+                   c.radius, c.a.x(), c.a.y(), c.a.z(), r);
+    }
     worst = std::max(worst, e);
     sum += e;
     ++n;

@@ -14,7 +14,11 @@ namespace {
 
 constexpr int kSectors = 16;
 
-double threshold(const CircleFitOptions& o, double r) { return std::max(o.inlier_distance, o.inlier_ratio * r); }
+// Capped at 3 x inlier_distance: a relative band alone lets a huge circle (a line) take every
+// point as an inlier.
+double threshold(const CircleFitOptions& o, double r) {
+  return std::min(std::max(o.inlier_distance, o.inlier_ratio * r), 3.0 * o.inlier_distance);
+}
 
 struct Score {
   std::size_t inliers = 0, interior = 0;

@@ -101,7 +101,9 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   co.max_radius = d;
   co.max_center_offset = 0.75 * d;
   std::optional<CircleFit> fit = fit_circle(plane, co);
-  if (!fit) return w;
+  // The node must lie inside its cross-section (or just outside it): a circle elsewhere in the
+  // ball belongs to another branch.
+  if (!fit || fit->center.norm() > fit->radius + 2.0 * co.inlier_distance) return w;
   const Eigen::Vector3d b = f.t.cross(f.n);
   Eigen::Vector3d centre = c + fit->center.x() * f.n + fit->center.y() * b;
   if (!(o.sample_distance > 0)) {

@@ -140,6 +140,12 @@ std::size_t close_boundaries(Mesh& m) {
       newell += p.cross(q);
     }
     c /= static_cast<double>(loop.size());
+    // A shallow cone (a tenth of the loop's radius) instead of a flat fan: laterals leaving one
+    // junction have loops with the same centroid, which would otherwise weld into one vertex.
+    double ring = 0;
+    for (std::uint32_t lv : loop) ring += (m.positions[rep[lv]].cast<double>() - c).norm();
+    ring /= static_cast<double>(loop.size());
+    if (newell.norm() > 0) c -= 0.1 * ring * newell.normalized();
     // The loop runs as its triangles do; the cap runs the other way, so its normal is -newell.
     const Eigen::Vector3f nrm = newell.norm() > 0 ? Eigen::Vector3f((-newell.normalized()).cast<float>())
                                                   : Eigen::Vector3f::UnitZ();

@@ -103,7 +103,7 @@ TEST(FitCli, MillimetresAreDetectedAndConverted) {
   }
   const std::string mm = (d / "mm.xyz").string();
   auto r = run_cli("fit " + mm + " --skeleton " + fixture("bad/fit_skeleton_mm.json") + " -o " + (d / "a.glb").string());
-  EXPECT_NE(r.err.find("spans 3000 units: as metres that is no tree; if it is in millimetres pass --units mm"),
+  EXPECT_NE(r.err.find("units: as metres that is no tree; if it is in millimetres pass --units mm"),
             std::string::npos)
       << r.err;
   r = run_cli("fit " + mm + " --skeleton " + fixture("bad/fit_skeleton_mm.json") + " --units mm -o " +
@@ -138,19 +138,22 @@ TEST(FitCli, BadOptionsFailBeforeAnyWork) {
   EXPECT_TRUE(fs::is_empty(d));
 }
 
-TEST(CloudCli, ScanToTreeOnTheBundledExample) {
+// The whole pipeline (clean, skeleton, fit, mesh) on the small fixture; `make demo` runs it on
+// examples/scan_small.xyz.
+TEST(CloudCli, ScanToTree) {
   const fs::path d = test::temp_dir();
-  const auto r = run_cli("cloud " + std::string(TREERECON_SOURCE_DIR) + "/examples/scan_small.xyz -o " +
-                         (d / "t.obj").string() + " --qsm " + (d / "q.csv").string() + " --report " +
-                         (d / "r.json").string());
+  const auto r = run_cli("cloud " + kCloud + " -o " + (d / "t.obj").string() + " --qsm " + (d / "q.csv").string() +
+                         " --report " + (d / "r.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(fs::exists(d / "t.obj"));
+  EXPECT_TRUE(fs::exists(d / "q_tree.csv"));
   const auto m = read_json(d / "r.json")["metrics"];
   EXPECT_GT(m["fit"]["sampled"].get<int>(), 0);
   EXPECT_TRUE(m["fit"]["trunk_found"].get<bool>());
   EXPECT_TRUE(m["mesh"]["closed"].get<bool>());
-  EXPECT_GT(m["qsm"]["total_volume_m3"].get<double>(), 0.0);
-  EXPECT_TRUE(m["eval"].contains("invented_surface_share"));
+  // Truth: pi (0.12^2 x 3 + 0.05^2 x 1.2) = 0.145 m3.
+  EXPECT_NEAR(m["qsm"]["total_volume_m3"].get<double>(), 0.145, 0.145 * 0.15);
+  EXPECT_LT(m["eval"]["invented_surface_share"].get<double>(), 0.10);
 }
 
 }  // namespace

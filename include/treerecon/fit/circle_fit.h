@@ -12,7 +12,8 @@ namespace treerecon {
 
 struct CircleFitOptions {
   int ransac_iterations = 96;
-  // A point is an inlier when ||p - c| - r| <= max(inlier_distance, inlier_ratio * r).
+  // A point is an inlier when ||p - c| - r| <= min(max(inlier_distance, inlier_ratio * r),
+  // 3 * inlier_distance).
   double inlier_distance = 0.005;
   double inlier_ratio = 0.1;
   std::size_t min_points = 10;  // fewer inliers: no fit
