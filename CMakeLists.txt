@@ -25,6 +25,7 @@ find_package(CLI11 REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
+find_package(embree 3 REQUIRED)
 include(TreereconOpenCV)
 
 # Fuzzing: instrument every module (coverage + ASan/UBSan), not only the fuzz executables.
@@ -42,7 +43,8 @@ treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)
 treerecon_module(cloud DEPS treerecon::core TBB::tbb nanoflann::nanoflann)
 treerecon_module(skeleton DEPS treerecon::core treerecon::cloud)
 treerecon_module(growth DEPS treerecon::core)
-treerecon_module(eval DEPS treerecon::core treerecon::cloud TBB::tbb)
+treerecon_module(eval DEPS treerecon::core treerecon::cloud treerecon::io treerecon::mesh treerecon::skeleton treerecon::image TBB::tbb)
+treerecon_module(synth DEPS treerecon::core treerecon::io treerecon::mesh treerecon::image treerecon::sdf treerecon::growth treerecon::eval embree TBB::tbb)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 
