@@ -49,7 +49,7 @@ for t in "$work/data_tls"/tree_*; do
       run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.json" --truth "$td" --report "$work/reports/$tag.json" || true
     if [ "$has_cloud" = 1 ]; then
       tag="cloud__${noise}__$name"
-      run "$tag" "$bin" --quiet cloud "$work/rec/scan__${noise}__$name.clean.ply" -o "$work/rec/$tag.csv" &&
+      run "$tag" "$bin" --quiet cloud "$td/merged.ply" -o "$work/rec/$tag.glb" --qsm "$work/rec/$tag.csv" &&
         run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.csv" --truth "$td" --report "$work/reports/$tag.json" || true
     fi
   done

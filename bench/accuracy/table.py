@@ -15,7 +15,7 @@ import subprocess
 PIPELINES = {
     "image": "single view: `treerecon image MASK --mask --species S --season winter --height H` (mesh)",
     "scan": "scan: `treerecon clean` + `treerecon skeleton` (skeleton)",
-    "cloud": "scan: `treerecon clean` + `treerecon cloud` (cylinder table)",
+    "cloud": "scan: `treerecon cloud MERGED -o T.glb --qsm T.csv` (clean, skeleton, fit; the cylinder table is evaluated)",
 }
 NOISE = {"none": "-", "tls": "TLS (2 mm)", "0.01": "fixed 10 mm", "kinect": "Kinect (Nguyen 2012)"}
 

@@ -1,6 +1,7 @@
 #include "treerecon/eval/accuracy.h"
 
 #include <algorithm>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -39,6 +40,39 @@ void make_z_up(Skeleton& s) {
     n.position = y_up_to_z_up(n.position);
   }
   s.set_up(UpAxis::Z);
+}
+
+// read_meshes returns glTF meshes as stored, without node transforms, marked Y-up. Our glTF
+// writer stores Z-up meshes unchanged under a root node rotated -90 degrees about X; such
+// files are Z-up as stored. Other node transforms are not applied (as in the reader).
+std::vector<Mesh> read_meshes_z_up(const std::string& path) {
+  std::vector<Mesh> meshes = read_meshes(path);
+  if (file_extension(path) == "glb") {
+    const std::vector<std::uint8_t> bytes = read_file_bytes(path);
+    bool z_up_root = false;
+    if (bytes.size() >= 20) {
+      std::uint32_t len = 0;
+      std::memcpy(&len, bytes.data() + 12, 4);
+      if (len <= bytes.size() - 20) {
+        const nlohmann::json j = nlohmann::json::parse(bytes.begin() + 20, bytes.begin() + 20 + len, nullptr, false);
+        if (j.is_object() && j.contains("nodes") && j["nodes"].is_array()) {
+          for (const auto& n : j["nodes"]) {
+            if (!n.is_object() || !n.contains("rotation") || !n["rotation"].is_array() || n["rotation"].size() != 4) continue;
+            const auto& r = n["rotation"];
+            bool all = true;
+            const double want[4] = {-std::sqrt(0.5), 0.0, 0.0, std::sqrt(0.5)};
+            for (std::size_t k = 0; k < 4; ++k) all = all && r[k].is_number() && std::abs(r[k].get<double>() - want[k]) < 1e-6;
+            z_up_root = z_up_root || all;
+          }
+        }
+      }
+    }
+    if (z_up_root) {
+      for (Mesh& m : meshes) m.up = UpAxis::Z;
+    }
+  }
+  for (Mesh& m : meshes) make_z_up(m);
+  return meshes;
 }
 
 bool is_leaf_group(const Mesh& m, const Submesh& g) {
@@ -211,8 +245,7 @@ GroundTruth load_ground_truth(const std::string& dir) {
   t.cylinders.validate(at("cylinders.csv"));
   if (t.cylinders.empty()) throw InputError(at("cylinders.csv"), "no cylinders");
   t.summary = t.cylinders.summary();
-  t.meshes = read_meshes(at("tree.glb"));
-  for (Mesh& m : t.meshes) make_z_up(m);
+  t.meshes = read_meshes_z_up(at("tree.glb"));
   if (triangles(t.meshes) == 0) throw InputError(at("tree.glb"), "the truth mesh has no triangles");
   const bool has_mask = fs::exists(at("mask.png")), has_camera = fs::exists(at("camera.json"));
   if (has_mask != has_camera) {
@@ -303,7 +336,7 @@ Reconstruction load_reconstruction(const std::string& path) {
   const std::string ext = file_extension(path);
   if (ext == "csv") return reconstruction_from_cylinders(read_qsm(path), path);
   if (ext == "json") return reconstruction_from_skeleton(read_skeleton(path), path);
-  if (ext == "glb" || ext == "obj") return reconstruction_from_meshes(read_meshes(path), path);
+  if (ext == "glb" || ext == "obj") return reconstruction_from_meshes(read_meshes_z_up(path), path);
   if (ext == "ply") {
     // A PLY with faces is a mesh; one with vertices and edges only is a skeleton.
     std::vector<Mesh> meshes = read_meshes(path);

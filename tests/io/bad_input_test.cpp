@@ -11,6 +11,7 @@
 #include "io/formats.h"
 #include "test_util.h"
 #include "treerecon/core/error.h"
+#include "treerecon/eval/accuracy.h"
 #include "treerecon/io/point_cloud_io.h"
 
 namespace treerecon {
@@ -108,6 +109,20 @@ TEST(BadInput, CorpusIsListedInReadme) {
   }
   EXPECT_GE(files, 30);
 }
+
+
+// Reconstructions given to `treerecon eval` (issue 8).
+void read_reconstruction(const std::string& p) { (void)load_reconstruction(p); }
+TEST(BadInput, ReconstructionOfUnknownType) {
+  expect_error("reconstruction.txt",
+               "unknown reconstruction format '.txt' (a mesh .glb .obj .ply, a skeleton .json .ply or a cylinder table .csv)",
+               Kind::Input, read_reconstruction);
+}
+TEST(BadInput, EmptyCylinderTable) { expect_error("empty_qsm.csv", "no cylinders", Kind::Input, read_reconstruction); }
+TEST(BadInput, CylinderTableShortRow) {
+  expect_error("qsm_short_row.csv", "line 2: expected 17 columns, found 1", Kind::Input, read_reconstruction);
+}
+TEST(BadInput, EmptySkeletonJson) { expect_error("empty_skeleton.json", "not JSON", Kind::Input, read_reconstruction); }
 
 }  // namespace
 }  // namespace treerecon
