@@ -9,6 +9,7 @@ packages=(
   libtbb-dev libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev glslang-tools
   libembree-dev
+  libosd-dev
 )
 
 # The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.
