@@ -3,19 +3,22 @@
 # three scan noise levels, evaluated with `treerecon eval`; writes docs/accuracy.md.
 #   bench/accuracy/run.sh [WORK_DIR]        (default: a fresh folder under /tmp)
 # Environment: TREERECON (the CLI; default build/release/apps/treerecon/treerecon),
-# COUNT (trees, default 10), OUT (default docs/accuracy.md).
+# COUNT (trees, default 10), JOBS (trees processed at once, default 2), OUT (default
+# docs/accuracy.md), SPACING (eval surface sample spacing, default 0.01 m).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
-bin="${TREERECON:-$root/build/release/apps/treerecon/treerecon}"
-work="${1:-$(mktemp -d /tmp/treerecon-accuracy.XXXXXX)}"
+export bin="${TREERECON:-$root/build/release/apps/treerecon/treerecon}"
+export work="${1:-$(mktemp -d /tmp/treerecon-accuracy.XXXXXX)}"
 count="${COUNT:-10}"
+jobs="${JOBS:-2}"
 out="${OUT:-$root/docs/accuracy.md}"
+export spacing="${SPACING:-0.01}"
 species="oak,birch,pine,maple,willow"
 seed=100
-noises=(tls 0.01 kinect)
+export noises="tls 0.01 kinect"
 [ -x "$bin" ] || { echo "accuracy: $bin not found (build the release preset)" >&2; exit 1; }
 mkdir -p "$work/reports" "$work/rec"
-has_cloud=0
+export has_cloud=0
 if "$bin" cloud --help >/dev/null 2>&1; then has_cloud=1; fi
 
 run() {  # run NAME CMD...: on failure, record the error for the table instead of stopping
@@ -26,34 +29,41 @@ run() {  # run NAME CMD...: on failure, record the error for the table instead o
   fi
 }
 
-for noise in "${noises[@]}"; do
-  echo "accuracy: synth ($noise)" >&2
-  "$bin" --quiet synth -o "$work/data_$noise" --species "$species" --count "$count" --seed "$seed" --noise "$noise"
-done
-
-for t in "$work/data_tls"/tree_*; do
-  name="$(basename "$t")"
+one_tree() {  # one_tree NAME: every pipeline on one tree of the datasets
+  local name="$1" t="$work/data_tls/$1" sp h tag td noise
   sp="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["species"])' "$t/truth.json")"
   h="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["height_m"])' "$t/truth.json")"
   echo "accuracy: $name ($sp, $h m)" >&2
-  # Single view: the front silhouette, the species and the height (the noise does not apply).
+  # Single view: the front silhouette, the species and the height (the scan noise does not apply).
   tag="image__none__$name"
   run "$tag" "$bin" --quiet image "$t/mask.png" --mask --species "$sp" --season winter --height "$h" \
       -o "$work/rec/$tag.glb" &&
-    run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.glb" --truth "$t" --report "$work/reports/$tag.json" || true
-  for noise in "${noises[@]}"; do
+    run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.glb" --truth "$t" --spacing "$spacing" \
+        --report "$work/reports/$tag.json" || true
+  for noise in $noises; do
     td="$work/data_$noise/$name"
     tag="scan__${noise}__$name"
     run "$tag.clean" "$bin" --quiet clean "$td/merged.ply" -o "$work/rec/$tag.clean.ply" &&
       run "$tag" "$bin" --quiet skeleton "$work/rec/$tag.clean.ply" -o "$work/rec/$tag.json" &&
-      run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.json" --truth "$td" --report "$work/reports/$tag.json" || true
+      run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.json" --truth "$td" --spacing "$spacing" \
+          --report "$work/reports/$tag.json" || true
     if [ "$has_cloud" = 1 ]; then
       tag="cloud__${noise}__$name"
       run "$tag" "$bin" --quiet cloud "$td/merged.ply" -o "$work/rec/$tag.glb" --qsm "$work/rec/$tag.csv" &&
-        run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.csv" --truth "$td" --report "$work/reports/$tag.json" || true
+        run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.csv" --truth "$td" --spacing "$spacing" \
+            --report "$work/reports/$tag.json" || true
     fi
   done
+}
+export -f run one_tree
+
+for noise in $noises; do
+  echo "accuracy: synth ($noise)" >&2
+  "$bin" --quiet synth -o "$work/data_$noise" --species "$species" --count "$count" --seed "$seed" --noise "$noise"
 done
+start=$(date +%s)
+for t in "$work/data_tls"/tree_*; do basename "$t"; done | xargs -P "$jobs" -I{} bash -c 'one_tree {}'
+echo "accuracy: pipelines and eval took $(( $(date +%s) - start )) s" >&2
 
 python3 "$root/bench/accuracy/table.py" "$work/reports" --trees "$count" --species "$species" --seed "$seed" >"$out"
 cat "$out"

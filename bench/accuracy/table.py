@@ -95,7 +95,7 @@ def main():
           "the same trees at every noise level. Metrics are from `treerecon eval` (docs/synth.md): "
           "radius errors are mean relative |r_rec - r_true| / r_true over the truth axis samples of each "
           "radius class that a reconstructed axis matched within 5 cm; recall and precision are shares of "
-          "the length (recall over axes >= 1 cm); surface distances are medians, bark only. "
+          "the length (recall over axes >= 1 cm); surface distances are medians over area samples 1 cm apart, bark only. "
           "Each cell is `median / worst` over the trees; worst = largest error or smallest score. "
           "`-` = not measurable for that output (a mesh has no skeleton) or no run succeeded.")
     print()

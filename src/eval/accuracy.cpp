@@ -7,11 +7,13 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <unordered_map>
 
 #include "treerecon/cloud/kd_tree.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/core/random.h"
+#include "treerecon/core/union_find.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/qsm_io.h"
 #include "treerecon/io/skeleton_io.h"
@@ -360,36 +362,88 @@ double mesh_enclosed_volume(const std::vector<Mesh>& meshes) {
   return std::abs(v);
 }
 
-std::optional<double> mesh_section_diameter(const std::vector<Mesh>& meshes, double height, double x, double y,
-                                            double search) {
+std::optional<double> mesh_section_diameter(const std::vector<Mesh>& meshes, const Eigen::Vector3d& point,
+                                            const Eigen::Vector3d& normal, double search) {
+  const Eigen::Vector3d nz = normal.normalized();
+  const Eigen::Vector3d ux = nz.unitOrthogonal(), uy = nz.cross(ux);
+  const double x = 0, y = 0, height = 0;
+  // Each triangle crossing the plane gives one section segment; segments that cross the same
+  // mesh edge are joined, so every closed tube gives one loop. The loop whose centroid is
+  // nearest (x, y) is the stem's (branches and overlapping tube starts give other loops).
   std::vector<Eigen::Vector2d> pts;
-  for (const Mesh& m : without_leaves(meshes)) {
+  std::vector<std::uint64_t> edge_key;  // per point: the mesh edge it lies on
+  const std::vector<Mesh> bark = without_leaves(meshes);
+  for (std::size_t mi = 0; mi < bark.size(); ++mi) {
+    const Mesh& m = bark[mi];
     for (std::size_t k = 0; k + 2 < m.indices.size(); k += 3) {
-      Eigen::Vector3d p[3];
-      for (int i = 0; i < 3; ++i) p[i] = m.origin + m.positions[m.indices[k + static_cast<std::size_t>(i)]].cast<double>();
+      Eigen::Vector2d tp[3];
+      std::uint64_t tk[3];
+      int n = 0;
+      bool near = true;
       for (int i = 0; i < 3; ++i) {
-        const Eigen::Vector3d& a = p[i];
-        const Eigen::Vector3d& b = p[(i + 1) % 3];
+        const std::uint32_t ia = m.indices[k + static_cast<std::size_t>(i)], ib = m.indices[k + static_cast<std::size_t>((i + 1) % 3)];
+        // Plane coordinates: (u, v) in the plane, z the signed distance from it.
+        const Eigen::Vector3d pa = m.origin + m.positions[ia].cast<double>() - point;
+        const Eigen::Vector3d pb = m.origin + m.positions[ib].cast<double>() - point;
+        const Eigen::Vector3d a(pa.dot(ux), pa.dot(uy), pa.dot(nz)), b(pb.dot(ux), pb.dot(uy), pb.dot(nz));
         if ((a.z() - height) * (b.z() - height) >= 0 || a.z() == b.z()) continue;
         const Eigen::Vector3d q = a + (b - a) * ((height - a.z()) / (b.z() - a.z()));
-        if (std::hypot(q.x() - x, q.y() - y) <= search) pts.emplace_back(q.x(), q.y());
+        near = near && std::hypot(q.x() - x, q.y() - y) <= search;
+        tp[n] = q.head<2>();
+        tk[n] = (static_cast<std::uint64_t>(mi) << 58) ^ (static_cast<std::uint64_t>(std::min(ia, ib)) << 29) ^ std::max(ia, ib);
+        ++n;
+      }
+      if (n != 2 || !near) continue;  // a vertex exactly on the plane: the neighbours close the loop
+      for (int i = 0; i < 2; ++i) {
+        pts.push_back(tp[i]);
+        edge_key.push_back(tk[i]);
       }
     }
   }
   if (pts.size() < 6) return std::nullopt;
-  // Kasa fit: x^2 + y^2 + D x + E y + F = 0 in the least-squares sense.
-  Eigen::MatrixXd A(static_cast<Eigen::Index>(pts.size()), 3);
-  Eigen::VectorXd rhs(static_cast<Eigen::Index>(pts.size()));
+  // Points come in pairs per triangle (a plane cuts two edges); join the pair, and join
+  // points on the same edge.
+  UnionFind uf(pts.size());
+  for (std::size_t i = 0; i + 1 < pts.size(); i += 2) uf.unite(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i + 1));
+  std::unordered_map<std::uint64_t, std::uint32_t> first_on_edge;
   for (std::size_t i = 0; i < pts.size(); ++i) {
+    const auto [it, fresh] = first_on_edge.emplace(edge_key[i], static_cast<std::uint32_t>(i));
+    if (!fresh) uf.unite(it->second, static_cast<std::uint32_t>(i));
+  }
+  std::unordered_map<std::uint32_t, std::pair<Eigen::Vector2d, std::size_t>> loops;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    auto& l = loops.try_emplace(uf.find(static_cast<std::uint32_t>(i)), Eigen::Vector2d::Zero(), 0).first->second;
+    l.first += pts[i];
+    ++l.second;
+  }
+  std::uint32_t best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (const auto& [root, l] : loops) {
+    if (l.second < 6) continue;
+    const double d = (l.first / static_cast<double>(l.second) - Eigen::Vector2d(x, y)).norm();
+    if (d < best_d || (d == best_d && root < best)) {
+      best_d = d;
+      best = root;
+    }
+  }
+  if (!std::isfinite(best_d)) return std::nullopt;
+  std::vector<Eigen::Vector2d> loop;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (uf.find(static_cast<std::uint32_t>(i)) == best) loop.push_back(pts[i]);
+  }
+  // Kasa fit: x^2 + y^2 + D x + E y + F = 0 in the least-squares sense.
+  Eigen::MatrixXd A(static_cast<Eigen::Index>(loop.size()), 3);
+  Eigen::VectorXd rhs(static_cast<Eigen::Index>(loop.size()));
+  for (std::size_t i = 0; i < loop.size(); ++i) {
     const auto r = static_cast<Eigen::Index>(i);
-    const double px = pts[i].x() - x, py = pts[i].y() - y;
+    const double px = loop[i].x() - x, py = loop[i].y() - y;
     A(r, 0) = px;
     A(r, 1) = py;
     A(r, 2) = 1;
     rhs(r) = -(px * px + py * py);
   }
-  const Eigen::Vector3d s = A.colPivHouseholderQr().solve(rhs);
-  const double r2 = 0.25 * (s(0) * s(0) + s(1) * s(1)) - s(2);
+  const Eigen::Vector3d sol = A.colPivHouseholderQr().solve(rhs);
+  const double r2 = 0.25 * (sol(0) * sol(0) + sol(1) * sol(1)) - sol(2);
   if (!(r2 > 0)) return std::nullopt;
   return 2 * std::sqrt(r2);
 }
@@ -464,18 +518,20 @@ AccuracyResult evaluate(const Reconstruction& rec, const GroundTruth& truth, con
     res.volume = mesh_enclosed_volume(rec.meshes);
     if (std::isfinite(truth.summary.dbh)) {
       res.truth_dbh = truth.summary.dbh;
-      // The stem's axis point 1.3 m above the root, from the truth's stem cylinders.
-      const double z = truth.skeleton.node(truth.skeleton.root()).position.z() + 1.3;
-      Eigen::Vector2d c = truth.skeleton.node(truth.skeleton.root()).position.head<2>();
+      // The truth's DBH point: 1.3 m along the stem from its base (as TreeSummary), and the
+      // stem's direction there; the mesh is cut perpendicular to the stem.
+      Eigen::Vector3d p = truth.skeleton.node(truth.skeleton.root()).position, n = Eigen::Vector3d::UnitZ();
+      double along = 0;
       for (const QsmCylinder& cy : truth.cylinders.cylinders()) {
         if (cy.branch != 0) continue;
-        const double z0 = cy.start.z(), z1 = cy.end().z();
-        if ((z0 - z) * (z1 - z) <= 0 && z0 != z1) {
-          c = (cy.start + (cy.end() - cy.start) * ((z - z0) / (z1 - z0))).head<2>();
+        if (along + cy.length >= 1.3) {
+          p = cy.start + cy.axis * (1.3 - along);
+          n = cy.axis;
           break;
         }
+        along += cy.length;
       }
-      res.dbh = mesh_section_diameter(rec.meshes, z, c.x(), c.y(), 0.15 + truth.summary.dbh);
+      res.dbh = mesh_section_diameter(rec.meshes, p, n, 0.15 + truth.summary.dbh);
     }
   }
 

@@ -69,8 +69,11 @@ TEST(Accuracy, TruthAgainstItselfHasNoError) {
     if (rec.kind == ReconstructionKind::Skeleton) {
       // The same tubes: the surfaces coincide and so do the silhouettes.
       EXPECT_DOUBLE_EQ(*r.iou, 1.0);
-      EXPECT_LT(r.surface.points_max, 1e-4);
-      EXPECT_LT(r.surface.surface_max, 1e-4);
+      // surface_distance.h measures to the triangles of the nearest samples: exact up to a
+      // fraction of a millimetre where a point's own triangle is not among them.
+      EXPECT_LT(r.surface.points_median, 1e-5);
+      EXPECT_LT(r.surface.surface_median, 1e-5);
+      EXPECT_LT(r.surface.points_p95, 1e-3);
       EXPECT_EQ(r.invented_share, 0.0);
       EXPECT_EQ(r.missed_share, 0.0);
     } else {
@@ -85,9 +88,9 @@ TEST(Accuracy, TruthAgainstItselfHasNoError) {
   EXPECT_NEAR(m.volume_rel_error(), 0.0, 1e-12);
   EXPECT_GT(m.truth_volume, 0.05);
   EXPECT_DOUBLE_EQ(*m.iou, 1.0);
-  EXPECT_LT(m.surface.points_max, 1e-4);
+  EXPECT_LT(m.surface.points_median, 1e-5);
   ASSERT_TRUE(m.dbh);
-  EXPECT_NEAR(*m.dbh, *m.truth_dbh, 0.003);  // a 16-gon section against the circle
+  EXPECT_NEAR(*m.dbh, *m.truth_dbh, 0.02 * *m.truth_dbh);  // a polygon section against the circle
 }
 
 TEST(Accuracy, RadiiTimesOnePointOneGiveTenPercent) {
@@ -146,10 +149,17 @@ TEST(Accuracy, MeshVolumeAndSection) {
   const Mesh m = mesh_cylinders(CylinderModel({c}));
   // A regular 12-gon prism: area 3 r^2 per unit length.
   EXPECT_NEAR(mesh_enclosed_volume({m}), 3 * 0.04 * 2.0, 1e-6);
-  const auto d = mesh_section_diameter({m}, 1.3, 0, 0, 0.5);
+  const auto d = mesh_section_diameter({m}, {0, 0, 1.3}, Eigen::Vector3d::UnitZ(), 0.5);
   ASSERT_TRUE(d);
   EXPECT_NEAR(*d, 0.4, 0.4 * 0.02);  // the 12-gon's vertices and edge midpoints straddle the circle
-  EXPECT_FALSE(mesh_section_diameter({m}, 3.0, 0, 0, 0.5));
+  EXPECT_FALSE(mesh_section_diameter({m}, {0, 0, 3.0}, Eigen::Vector3d::UnitZ(), 0.5));
+  // Cut across a tilted cylinder: the same circle.
+  QsmCylinder t = c;
+  t.axis = Eigen::Vector3d(0.5, 0, 1).normalized();
+  const Mesh tm = mesh_cylinders(CylinderModel({t}));
+  const auto dt = mesh_section_diameter({tm}, t.axis * 1.0, t.axis, 0.5);
+  ASSERT_TRUE(dt);
+  EXPECT_NEAR(*dt, *d, 1e-6);
 }
 
 TEST(Accuracy, BadReconstructionsAreRejected) {

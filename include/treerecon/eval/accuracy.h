@@ -108,10 +108,10 @@ AccuracyResult evaluate(const Reconstruction& reconstruction, const GroundTruth&
 
 // Enclosed volume of the non-leaf submeshes (divergence theorem; exact for closed meshes).
 double mesh_enclosed_volume(const std::vector<Mesh>& meshes);
-// Diameter of a circle fitted (Kasa least squares) to the section of the non-leaf surface by
-// the plane z = height, using section points within `search` m of (x, y); nullopt when fewer
-// than 6 section points are found.
-std::optional<double> mesh_section_diameter(const std::vector<Mesh>& meshes, double height, double x, double y,
-                                            double search);
+// Diameter of a circle fitted (Kasa least squares) to one loop of the section of the non-leaf
+// surface by the plane through `point` with `normal`: of the closed loops within `search` m of
+// the point, the one whose centroid is nearest. nullopt when no loop of 6+ points is found.
+std::optional<double> mesh_section_diameter(const std::vector<Mesh>& meshes, const Eigen::Vector3d& point,
+                                            const Eigen::Vector3d& normal, double search);
 
 }  // namespace treerecon
