@@ -531,7 +531,11 @@ AccuracyResult evaluate(const Reconstruction& rec, const GroundTruth& truth, con
         }
         along += cy.length;
       }
-      res.dbh = mesh_section_diameter(rec.meshes, p, n, 0.15 + truth.summary.dbh);
+      // Against the truth mesh cut the same way: tube radii vary along an edge where the
+      // cylinder's radius is the edge mean, so the two truths differ by a few per cent.
+      const double search = 0.15 + truth.summary.dbh;
+      if (const auto td = mesh_section_diameter(truth.meshes, p, n, search)) res.truth_dbh = *td;
+      res.dbh = mesh_section_diameter(rec.meshes, p, n, search);
     }
   }
 
