@@ -26,6 +26,8 @@ find_package(TinyGLTF REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
 include(TreereconOpenCV)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 # Fuzzing: instrument every module (coverage + ASan/UBSan), not only the fuzz executables.
 if(TREERECON_BUILD_FUZZ)
@@ -45,6 +47,10 @@ treerecon_module(growth DEPS treerecon::core)
 treerecon_module(eval DEPS treerecon::core treerecon::cloud TBB::tbb)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
+treerecon_module(view DEPS treerecon::core treerecon::io treerecon::cloud treerecon::skeleton treerecon::sdf
+                 treerecon::image treerecon::mesh treerecon::eval PkgConfig::HTTPLIB)
+include(TreereconViewer)
+treerecon_embed_viewer(treerecon_view)
 
 add_subdirectory(apps/treerecon)
 

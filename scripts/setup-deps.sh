@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libnanoflann-dev nlohmann-json3-dev libcli11-dev libtinygltf-dev libstb-dev
   libtbb-dev libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev glslang-tools
+  libcpp-httplib-dev chromium
 )
 
 # The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.
@@ -15,6 +16,14 @@ validator_dir="$(cd "$(dirname "$0")/.." && pwd)/tools/gltf-validator"
 if command -v npm >/dev/null 2>&1 && [ ! -f "$validator_dir/node_modules/gltf-validator/package.json" ]; then
   npm ci --prefix "$validator_dir" --no-audit --no-fund --loglevel=error ||
     echo "setup-deps: glTF validator not installed (npm ci failed); the validator test will skip"
+fi
+
+# three.js (embedded into `treerecon view` at build time) and playwright-core (its end-to-end
+# tests drive the system chromium); without them the page says so and the e2e test skips.
+viewer_dir="$(cd "$(dirname "$0")/.." && pwd)/web/viewer"
+if command -v npm >/dev/null 2>&1 && [ ! -f "$viewer_dir/node_modules/three/package.json" ]; then
+  npm ci --prefix "$viewer_dir" --no-audit --no-fund --loglevel=error ||
+    echo "setup-deps: viewer packages not installed (npm ci failed); treerecon view will lack three.js"
 fi
 
 missing=()

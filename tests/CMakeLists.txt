@@ -17,3 +17,15 @@ treerecon_warnings(treerecon_tests)
 treerecon_sanitize(treerecon_tests)
 gtest_discover_tests(treerecon_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "TREERECON_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
+
+# `treerecon view` end to end in headless Chromium (web/viewer/test/e2e.js); exit 77 = skipped
+# when Chromium, node or web/viewer/node_modules is missing.
+find_program(TREERECON_NODE node)
+if(TREERECON_NODE)
+  add_test(NAME view_e2e COMMAND ${TREERECON_NODE} ${PROJECT_SOURCE_DIR}/web/viewer/test/e2e.js
+                                 $<TARGET_FILE:treerecon> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+else()
+  add_test(NAME view_e2e COMMAND ${CMAKE_COMMAND} -E echo "SKIP: node not found")
+  set_tests_properties(view_e2e PROPERTIES DISABLED TRUE)
+endif()
+set_tests_properties(view_e2e PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)

@@ -13,11 +13,17 @@ Progress& Progress::silent() {
   return p;
 }
 
-void Progress::begin(const std::string& step, std::size_t total) {
-  if (quiet_) return;
+void Progress::set_listener(Listener listener) {
   std::lock_guard lock(mutex_);
+  listener_ = std::move(listener);
+}
+
+void Progress::begin(const std::string& step, std::size_t total) {
+  std::lock_guard lock(mutex_);
+  if (listener_) listener_(step, 0, total);
   step_ = step;
   total_ = total;
+  if (quiet_) return;
   last_decile_ = -1;
   start_ = std::chrono::steady_clock::now();
   if (tty_) {
@@ -29,8 +35,10 @@ void Progress::begin(const std::string& step, std::size_t total) {
 }
 
 void Progress::update(std::size_t done) {
-  if (quiet_ || total_ == 0) return;
+  if (quiet_ && !listener_) return;  // unlocked read: the listener is set before work starts
   std::lock_guard lock(mutex_);
+  if (listener_ && !step_.empty()) listener_(step_, done, total_);
+  if (quiet_ || total_ == 0) return;
   const int decile = static_cast<int>(10.0 * static_cast<double>(done) / static_cast<double>(total_));
   const auto now = std::chrono::steady_clock::now();
   if (tty_) {
@@ -47,8 +55,12 @@ void Progress::update(std::size_t done) {
 }
 
 void Progress::end() {
-  if (quiet_) return;
   std::lock_guard lock(mutex_);
+  if (listener_ && !step_.empty()) listener_(step_, total_, total_);
+  if (quiet_) {
+    total_ = 0;
+    return;
+  }
   const std::chrono::duration<double> d = std::chrono::steady_clock::now() - start_;
   if (tty_) {
     std::fprintf(stderr, "\r\033[K%s done (%.2f s)\n", step_.c_str(), d.count());

@@ -267,7 +267,7 @@ Eigen::Vector3d get_point(const nlohmann::json& e, const char* key) {
 
 }  // namespace
 
-Skeleton apply_edit_script(const Skeleton& skeleton, const nlohmann::json& script, const std::string& script_name) {
+SkeletonDraft apply_edits(const Skeleton& skeleton, const nlohmann::json& script, const std::string& script_name) {
   if (!script.is_object() || !script.contains("edits") || !script["edits"].is_array()) {
     throw InputError(script_name, "expected {\"edits\": [...]}");
   }
@@ -318,6 +318,11 @@ Skeleton apply_edit_script(const Skeleton& skeleton, const nlohmann::json& scrip
       throw InputError(script_name, label + " (" + op + "): " + err.detail());
     }
   }
+  return d;
+}
+
+Skeleton apply_edit_script(const Skeleton& skeleton, const nlohmann::json& script, const std::string& script_name) {
+  const SkeletonDraft d = apply_edits(skeleton, script, script_name);
   try {
     return draft_to_skeleton(d);
   } catch (const InputError& err) {

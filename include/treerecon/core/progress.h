@@ -3,6 +3,7 @@
 // (at most one per 10 %) when stderr is a file or pipe, nothing when quiet.
 #include <chrono>
 #include <cstddef>
+#include <functional>
 #include <mutex>
 #include <string>
 
@@ -25,6 +26,12 @@ class Progress {
   // "warning: <line>", printed even when quiet (warnings are not progress).
   void warn(const std::string& line);
 
+  // An observer for a user interface that polls progress (`treerecon view`): called on begin
+  // (done 0), update and end (done == total), also when quiet. Set it before the work starts;
+  // it runs under the progress lock, so it must be cheap and must not call back into Progress.
+  using Listener = std::function<void(const std::string& step, std::size_t done, std::size_t total)>;
+  void set_listener(Listener listener);
+
  private:
   bool quiet_;
   bool tty_;
@@ -34,6 +41,7 @@ class Progress {
   int last_decile_ = -1;
   std::chrono::steady_clock::time_point last_draw_{};
   std::chrono::steady_clock::time_point start_{};
+  Listener listener_;
 };
 
 }  // namespace treerecon

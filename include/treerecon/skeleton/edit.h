@@ -61,6 +61,9 @@ SkeletonDraft delete_curve(const SkeletonDraft& d, int node);
 // {"edits": [{"op": "drag", "node": 12, "to": [x, y, z]}, ...]} applied in order. Errors are
 // InputError(script, "edit 3 (connect): node 99 does not exist"), edits counted from 1;
 // nothing is returned partially.
+// The same, stopping at the draft (which may hold floating parts): the interactive editor
+// (`treerecon view`) shows it after every edit.
+SkeletonDraft apply_edits(const Skeleton& skeleton, const nlohmann::json& script, const std::string& script_name);
 Skeleton apply_edit_script(const Skeleton& skeleton, const nlohmann::json& script, const std::string& script_name);
 // Reads and parses the script file, then applies it.
 Skeleton apply_edit_file(const Skeleton& skeleton, const std::string& script_path);
