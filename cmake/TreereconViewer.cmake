@@ -27,7 +27,7 @@ function(treerecon_embed_viewer target)
     list(APPEND files ${file})
   endforeach()
   set(out ${CMAKE_CURRENT_BINARY_DIR}/treerecon_view_assets.cpp)
-  string(REPLACE ";" "\\;" assets_arg "${assets}")
+  string(REPLACE ";" "@@" assets_arg "${assets}")
   add_custom_command(OUTPUT ${out}
     COMMAND ${CMAKE_COMMAND} -DOUTPUT=${out} "-DASSETS=${assets_arg}" -P ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake
     DEPENDS ${files} ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake

@@ -186,13 +186,17 @@ struct HttpError {
   std::string message;
 };
 
+// Not "application/json": cpp-httplib would compress it on the fly with brotli, which costs far
+// more than sending the bytes over the loopback (seconds for a few MB).
+constexpr const char* kJsonMime = "application/x-treerecon-json";
+
 std::string mime_of(const std::string& path) {
   const std::string ext = file_extension(path);
   if (ext == "png") return "image/png";
   if (ext == "jpg" || ext == "jpeg") return "image/jpeg";
   if (ext == "glb") return "model/gltf-binary";
-  if (ext == "json") return "application/json";
-  if (ext == "csv" || ext == "xyz" || ext == "txt" || ext == "asc") return "text/plain; charset=utf-8";
+  if (ext == "json") return kJsonMime;
+  if (ext == "csv" || ext == "xyz" || ext == "txt" || ext == "asc") return "application/octet-stream";
   return "application/octet-stream";
 }
 
@@ -478,7 +482,7 @@ std::string query(const httplib::Request& req, const char* key) {
 }
 
 void send_json(httplib::Response& res, const nlohmann::json& j) {
-  res.set_content(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), "application/json");
+  res.set_content(j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), kJsonMime);
 }
 
 void send_file(httplib::Response& res, const std::string& path, const std::string& mime) {
@@ -663,6 +667,7 @@ void ViewServer::Impl::routes() {
     res.set_header("Cache-Control", "no-cache");
   };
   http.Get("/", wrap([asset](const Request&, Response& res) { asset("/index.html", res); }));
+  http.Get("/favicon.ico", [](const Request&, Response& res) { res.status = 204; });
   http.Get(R"(/(index\.html|main\.js|style\.css|three/[A-Za-z0-9_./]+))",
            wrap([asset](const Request& req, Response& res) { asset(req.path, res); }));
 

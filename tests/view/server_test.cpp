@@ -293,7 +293,7 @@ TEST_F(ViewServerTest, EditsPreviewAsDraftsAndSaveReproducesTreereconEdit) {
                                  {{{"op", "split"}, {"node", 6}},
                                   {{"op", "connect"}, {"a", 5}, {"b", 6}},
                                   {{"op", "drag"}, {"node", 3}, {"to", {0.1, 0.0, 1.2}}},
-                                  {{"op", "extend"}, {"node", 5}, {"points", {{0.5, 0.0, 2.5}}}}}}};
+                                  {{"op", "extend"}, {"node", 9}, {"points", {{-0.9, 0.0, 2.4}}}}}}};
   // After the split alone the draft floats a part (the page shows it) though it is no skeleton yet.
   auto part = client_->Post("/api/edit",
                             nlohmann::json{{"skeleton", "skeleton_y.json"}, {"edits", {{"edits", {edits["edits"][0]}}}}}.dump(),

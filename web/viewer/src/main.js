@@ -229,6 +229,53 @@ function volumeShader(glsl) {
   const cut = glsl.indexOf('void mainImage');
   if (cut < 0) throw new Error('unexpected volume shader');
   return glsl.slice(0, cut) + `
+// sdf(p) with the primitives pruned by height: they are sorted and do not overlap in y, so the
+// vertical gap bounds each one's distance from below and grows away from p.y; walking out from
+// the primitive at p.y until the gap exceeds the second-nearest distance finds the same two
+// nearest primitives as sdf()'s full loop, hence the same value.
+float sdfStack(vec3 p) {
+#if KIND == 1
+  return sdf(p);
+#else
+  int lo = 0, hi = N - 1;
+  while (lo < hi) { int mid = (lo + hi + 1) / 2; if (P[mid].z <= p.y) lo = mid; else hi = mid - 1; }
+  float d1 = 1e20, d2 = 1e20;
+  for (int i = lo; i < N; ++i) {
+    vec4 q = P[i];
+    if (abs(p.y - q.z) - q.w > d2) break;
+    float d = prim(q, p);
+    if (d < d1) { d2 = d1; d1 = d; } else if (d < d2) { d2 = d; }
+  }
+  for (int i = lo - 1; i >= 0; --i) {
+    vec4 q = P[i];
+    if (abs(p.y - q.z) - q.w > d2) break;
+    float d = prim(q, p);
+    if (d < d1) { d2 = d1; d1 = d; } else if (d < d2) { d2 = d; }
+  }
+  float f = N > 1 ? smin(d1, d2, BLEND) : d1;
+  if (ASYM > 0.0) {
+    float m = 0.0;
+    for (int i = 0; i < 4; ++i) m += sin(dot(WAVES[i].xyz, p) + WAVES[i].w);
+    m = 0.5 + 0.125 * m;
+    f = (f + ASYM * min(abs(p.z), ASYM_S) * m) / LIP;
+  }
+  return f;
+#endif
+}
+vec3 normalStack(vec3 p, float e) {
+  const vec2 k = vec2(1.0, -1.0);
+  return normalize(k.xyy * sdfStack(p + k.xyy * e) + k.yyx * sdfStack(p + k.yyx * e) +
+                   k.yxy * sdfStack(p + k.yxy * e) + k.xxx * sdfStack(p + k.xxx * e));
+}
+float occlusionStack(vec3 p, vec3 n, float span) {
+  float occ = 0.0, w = 1.0;
+  for (int i = 1; i <= 5; ++i) {
+    float h = span * float(i);
+    occ += w * (h - sdfStack(p + h * n));
+    w *= 0.6;
+  }
+  return clamp(1.0 - 1.5 * occ / span / 2.5, 0.0, 1.0);
+}
 uniform vec3 uCam;
 uniform mat4 uMVP;
 uniform float uPixel;
@@ -244,15 +291,15 @@ void main() {
   float size = length(BMAX - BMIN), t = tn;
   bool hit = false;
   for (int i = 0; i < 192; ++i) {
-    float d = sdf(ro + t * rd);
+    float d = sdfStack(ro + t * rd);
     if (d < max(1e-4 * size, uPixel * t)) { hit = true; break; }
     t += max(d, 2e-4 * size);
     if (t > tf) break;
   }
   if (!hit) discard;
   vec3 p = ro + t * rd;
-  vec3 n = normalAt(p, max(1e-4, 0.5 * uPixel * t));
-  float ao = ambientOcclusion(p, n, 0.01 * size);
+  vec3 n = normalStack(p, max(1e-4, 0.5 * uPixel * t));
+  float ao = occlusionStack(p, n, 0.01 * size);
   float diff = max(0.0, dot(n, normalize(vec3(0.5, 0.8, 0.6))));
   vec3 col = vec3(0.42, 0.62, 0.30) * (0.25 * (0.5 + 0.5 * n.y) * ao + 0.85 * diff * (0.4 + 0.6 * ao));
   if (abs(p.y - MARKER) < 0.004 * size) col = vec3(0.9, 0.2, 0.2);
@@ -582,6 +629,11 @@ function opExtendStep() {
 }
 
 // --- picking: the node nearest the pointer on screen (within 12 px), nearest to the camera on ties
+// Camera and group matrices are otherwise refreshed only when a frame is rendered.
+function syncMatrices() {
+  camera.updateMatrixWorld();
+  scene.updateMatrixWorld();
+}
 function screenOf(sk, id) {
   const v = local(sk.map.get(id).p);
   sk.frame.inner.localToWorld(v);
@@ -592,6 +644,7 @@ function screenOf(sk, id) {
 function pickNode(cx, cy) {
   const sk = state.edit;
   if (!sk || !sk.map || !$('layer-nodes').checked) return null;
+  syncMatrices();
   let best = null, bestD = 12 * 12, bestZ = Infinity;
   for (const id of sk.map.keys()) {
     const s = screenOf(sk, id);
@@ -603,6 +656,7 @@ function pickNode(cx, cy) {
 }
 // The pointer's ray hits the plane through `p` (data coordinates) facing the camera.
 function pointerOnPlane(sk, p, cx, cy) {
+  syncMatrices();
   const rect = renderer.domElement.getBoundingClientRect();
   const ndc = new THREE.Vector2((cx - rect.left) / rect.width * 2 - 1, -((cy - rect.top) / rect.height) * 2 + 1);
   const ray = new THREE.Raycaster();
@@ -689,10 +743,11 @@ controls.addEventListener('start', () => { state.interacting = true; applyBudget
 controls.addEventListener('end', () => { state.interacting = false; applyBudget(); });
 
 window.addEventListener('keydown', (ev) => {
-  if (ev.target.closest && ev.target.closest('input, select, textarea')) return;
   const k = ev.key.toLowerCase();
   const ctrl = ev.ctrlKey || ev.metaKey;
   const run = (f) => { ev.preventDefault(); try { f(); } catch (e) { status(e.message, true); } };
+  if (ctrl && k === 's') return run(save);  // also from the name field
+  if (ev.target.closest && ev.target.closest('input, select, textarea')) return;
   if (ctrl && k === 'z' && !ev.shiftKey) return run(undo);
   if (ctrl && (k === 'y' || (k === 'z' && ev.shiftKey))) return run(redo);
   if (ctrl && k === 's') return run(save);
@@ -902,6 +957,10 @@ document.body.addEventListener('drop', async (ev) => {
 });
 
 // ---------------------------------------------------------------- render loop
+function renderNow() {
+  dirty = false;
+  renderer.render(scene, camera);
+}
 function loop(t) {
   requestAnimationFrame(loop);
   if (!dirty) return;
@@ -913,17 +972,17 @@ function loop(t) {
 // Hooks for the end-to-end tests and the load/orbit measurements (docs/view.md).
 window.tv = {
   ready: false, loadMs: null, error: null, state,
-  nodeScreen: (id) => { const s = screenOf(state.edit, id); return { x: s.x, y: s.y }; },
+  nodeScreen: (id) => { syncMatrices(); const s = screenOf(state.edit, id); return { x: s.x, y: s.y }; },
   draft: () => state.edit && state.edit.draft,
   edits: () => state.edit && state.edit.edits,
   idle: () => queue,
-  frame: frameAll,
+  frame: () => { frameAll(); renderNow(); },
   setView: (az, el) => {  // camera around the target: azimuth from -Y, elevation (degrees)
     const d = camera.position.distanceTo(controls.target);
     const a = THREE.MathUtils.degToRad(az), e = THREE.MathUtils.degToRad(el);
     camera.position.copy(controls.target).add(new THREE.Vector3(Math.sin(a) * Math.cos(e), -Math.cos(a) * Math.cos(e), Math.sin(e)).multiplyScalar(d));
     controls.update();
-    redraw();
+    renderNow();
   },
   // Orbits for `frames` animation frames with the level of detail of a user's drag; returns
   // the frame intervals in ms.
@@ -946,6 +1005,7 @@ window.tv = {
       controls.update();
       renderer.render(scene, camera);
       renderer.getContext().finish();
+      dirty = false;
       requestAnimationFrame(step);
     };
     requestAnimationFrame(step);

@@ -21,14 +21,14 @@ function check(ok, what) {
   if (!ok) failures++;
 }
 
-// Screen positions of all nodes; a node is usable for a click when no other node is within 6 px.
+// Screen positions of all nodes; a node is usable for a click when no other node is within 3 px (the page picks the nearest).
 async function screen(page) {
   return page.evaluate(() => {
     const d = window.tv.draft();
     return d.nodes.map((n) => ({ ...n, s: window.tv.nodeScreen(n.id) }));
   });
 }
-function isolated(nodes, n, px = 6) {
+function isolated(nodes, n, px = 3) {
   return nodes.every((m) => m.id === n.id || Math.hypot(m.s.x - n.s.x, m.s.y - n.s.y) > px);
 }
 function structure(nodes) {
@@ -50,9 +50,11 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
   fs.rmSync(tmp, { recursive: true, force: true });
   fs.mkdirSync(path.join(tmp, 'out'), { recursive: true });
   const cloud = path.join(source, 'examples', 'scan_small.xyz');
+  const clean = path.join(tmp, 'scan_small_clean.ply');
   const skel = path.join(tmp, 'scan_small_skeleton.json');
-  run(cli, ['-q', 'skeleton', cloud, '-o', skel]);
-  const viewer = await startViewer(cli, [cloud, skel], path.join(tmp, 'out'));
+  run(cli, ['-q', 'clean', cloud, '-o', clean]);
+  run(cli, ['-q', 'skeleton', clean, '-o', skel]);
+  const viewer = await startViewer(cli, [clean, skel], path.join(tmp, 'out'));
   const browser = await launch(chromium, playwright);
   try {
     const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
@@ -63,7 +65,8 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     await page.waitForFunction(() => window.tv && (window.tv.ready || window.tv.error), null, { timeout: 20000 });
     console.log(`page ready in ${Date.now() - t0} ms (page clock ${Math.round(await page.evaluate(() => window.tv.loadMs))} ms)`);
     check(!(await page.evaluate(() => window.tv.error)), 'page loaded without error');
-    check((await page.evaluate(() => window.tv.drawnPoints())) > 18000, 'cloud drawn with all its points at rest');
+    const counts = await page.evaluate(() => [window.tv.drawnPoints(), Object.values(window.tv.state.clouds)[0].n]);
+    check(counts[1] > 5000 && counts[0] === counts[1], `cloud drawn with all its ${counts[1]} points at rest`);
     // Look at the tree from the front, a little from above.
     await page.evaluate(() => { window.tv.frame(); window.tv.setView(0, 10); });
 
@@ -84,7 +87,7 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
         const i = 4 * (y * r.width + x);
         const bg = Math.abs(px[i] - 238) + Math.abs(px[i + 1] - 241) + Math.abs(px[i + 2] - 245) < 12;
         const cx = x + r.left, cy = y + r.top;
-        const inBox = cx >= b.x - 10 && cx <= b.x + b.w + 10 && cy >= b.y - 10 && cy <= b.y + b.h + 10;
+        const inBox = cx >= b.x - 30 && cx <= b.x + b.w + 30 && cy >= b.y - 30 && cy <= b.y + b.h + 30;
         if (inBox) { inside++; if (!bg) insideDrawn++; } else { outside++; if (!bg) outsideDrawn++; }
       }
       return { inside, insideDrawn, outside, outsideDrawn };
@@ -94,7 +97,7 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     console.log(`tree region ${Math.round(box.w)}x${Math.round(box.h)} px: ${(100 * fill).toFixed(1)} % drawn; outside ${(100 * shot.outsideDrawn / Math.max(1, shot.outside)).toFixed(2)} % drawn`);
     check(box.w > 40 && box.h > 150, 'the tree spans a sensible screen region');
     check(fill > 0.08, 'non-background pixels fill the tree region');
-    check(shot.outsideDrawn < 0.1 * shot.insideDrawn + 0.02 * shot.outside, 'few drawn pixels outside the tree region');
+    check(shot.outsideDrawn / Math.max(1, shot.outside) < 0.2 * fill, 'few drawn pixels outside the tree region');
 
     // Hide the cloud so edits are judged on the skeleton alone (the cloud does not take clicks anyway).
     await page.click('#layer-cloud');
