@@ -515,6 +515,7 @@ int ViewServer::Impl::run_task(const nlohmann::json& body) {
     return start_job("clean", [this, f, out, o](Progress& progress, Report& report) {
       ReadStats stats;
       PointCloud in;
+      progress.begin("clean: reading " + fs::path(f.path).filename().string());
       {
         auto s = report.stage("read");
         in = read_point_cloud(f.path, ReadOptions{.drop_non_finite = true}, &stats);
@@ -541,6 +542,7 @@ int ViewServer::Impl::run_task(const nlohmann::json& body) {
     o.seed = static_cast<std::uint64_t>(opt_number(body, "seed", 1, 0, 9e15));
     return start_job("skeleton", [this, f, out, o](Progress& progress, Report& report) {
       PointCloud cloud;
+      progress.begin("skeleton: reading " + fs::path(f.path).filename().string());
       {
         auto s = report.stage("read");
         cloud = read_point_cloud(f.path);

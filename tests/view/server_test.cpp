@@ -1,24 +1,27 @@
 // The `treerecon view` server: request names never leave the registered files, bodies are
 // limited, malformed requests get a 4xx and the server keeps serving.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
+// Eigen (through the treerecon headers) before the socket headers: <resolv.h> defines a macro
+// `_res` that clashes with Eigen parameter names.
+#include "treerecon/view/server.h"
 
 #include <cstring>
 #include <fstream>
 #include <thread>
 
 #include <gtest/gtest.h>
-#include <httplib.h>
 
 #include "test_util.h"
 #include "treerecon/core/error.h"
 #include "treerecon/io/point_cloud_io.h"
 #include "treerecon/io/skeleton_io.h"
 #include "treerecon/skeleton/edit.h"
-#include "treerecon/view/server.h"
 #include "view/assets.h"
+
+#include <arpa/inet.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 namespace treerecon {
 namespace {
@@ -55,7 +58,9 @@ class ViewServerTest : public ::testing::Test {
     return r ? r->status : -1;
   }
   // Sends raw bytes on a fresh connection and returns the whole answer.
-  std::string raw(const std::string& bytes) {
+  // half_close: end the request stream after the bytes (for malformed requests the server
+  // should answer from what it got instead of waiting for more).
+  std::string raw(const std::string& bytes, bool half_close = false) {
     const int s = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
@@ -68,7 +73,7 @@ class ViewServerTest : public ::testing::Test {
     timeval tv{5, 0};
     ::setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     (void)::send(s, bytes.data(), bytes.size(), MSG_NOSIGNAL);
-    ::shutdown(s, SHUT_WR);
+    if (half_close) ::shutdown(s, SHUT_WR);
     std::string out;
     char buf[4096];
     for (ssize_t n; (n = ::recv(s, buf, sizeof buf, 0)) > 0;) out.append(buf, static_cast<std::size_t>(n));
@@ -179,24 +184,24 @@ TEST_F(ViewServerTest, ListsAndServesOnlyTheGivenFiles) {
 
 TEST_F(ViewServerTest, RefusesPathTraversalAndAbsolutePaths) {
   start();
-  for (const std::string& name : {"..", "../../../../etc/passwd", "%2e%2e%2f%2e%2e%2fetc%2fpasswd", "/etc/passwd",
+  for (const char* name : {"..", "../../../../etc/passwd", "%2e%2e%2f%2e%2e%2fetc%2fpasswd", "/etc/passwd",
                                   "%2Fetc%2Fpasswd", "..%5C..%5Cwindows", "skeleton_y.json%00.png", "a%0Ab"}) {
-    for (const std::string& route : {"/api/raw?name=", "/api/skeleton?name=", "/api/cloud?name=", "/api/volume?name="}) {
-      auto r = client_->Get((route + name).c_str());
+    for (const char* route : {"/api/raw?name=", "/api/skeleton?name=", "/api/cloud?name=", "/api/volume?name="}) {
+      auto r = client_->Get((std::string(route) + name).c_str());
       ASSERT_TRUE(r) << route << name;
       EXPECT_EQ(r->status, 400) << route << name << ": " << r->body;
       EXPECT_NE(r->body.find("\"error\""), std::string::npos);
     }
   }
   // Raw request lines with traversal in the path itself.
-  for (const std::string& target : {"/../../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "//etc/passwd", "/three/../../../etc/passwd"}) {
-    const std::string answer = raw("GET " + target + " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port_) + "\r\nConnection: close\r\n\r\n");
+  for (const char* target : {"/../../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "//etc/passwd", "/three/../../../etc/passwd"}) {
+    const std::string answer = raw(std::string("GET ") + target + " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port_) + "\r\nConnection: close\r\n\r\n");
     ASSERT_GE(answer.size(), 12u) << target;
     EXPECT_EQ(answer[9], '4') << target << ": " << answer.substr(0, 40);
     EXPECT_EQ(answer.find("root:"), std::string::npos);
   }
   // Outputs cannot leave the output folder either.
-  for (const std::string& out : {"../escape.json", "/tmp/escape.json", ".hidden.json", "sub/dir.json"}) {
+  for (const char* out : {"../escape.json", "/tmp/escape.json", ".hidden.json", "sub/dir.json"}) {
     const nlohmann::json body = {{"skeleton", "skeleton_y.json"}, {"edits", {{"edits", nlohmann::json::array()}}}, {"output", out}};
     auto r = client_->Post("/api/save", body.dump(), "application/json");
     ASSERT_TRUE(r);
@@ -249,7 +254,7 @@ TEST_F(ViewServerTest, MalformedRequestsGet4xxNeverACrash) {
         "POST /api/edit HTTP/1.1\r\n" + host + "Content-Length: -5\r\n\r\n",
         "GET /" + std::string(20000, 'a') + " HTTP/1.1\r\n" + host + "\r\n",
         "GET / HTTP/1.1\r\n" + host + "X: " + std::string(20000, 'b') + "\r\n\r\n"}) {
-    const std::string answer = raw(bytes);
+    const std::string answer = raw(bytes, true);
     if (!answer.empty()) {
       ASSERT_GE(answer.size(), 12u) << bytes.substr(0, 40);
       EXPECT_EQ(answer[9], '4') << bytes.substr(0, 40) << " -> " << answer.substr(0, 60);
@@ -304,7 +309,9 @@ TEST_F(ViewServerTest, EditsPreviewAsDraftsAndSaveReproducesTreereconEdit) {
   const Skeleton original = read_skeleton((dir_ / "skeleton_y.json").string());
   EXPECT_EQ(draft["nodes"].size(), original.size());
   for (const auto& n : draft["nodes"])
-    if (n["id"] == 6) EXPECT_EQ(n["parent"], -1);
+    if (n["id"] == 6) {
+      EXPECT_EQ(n["parent"], -1);
+    }
   auto save = client_->Post("/api/save",
                             nlohmann::json{{"skeleton", "skeleton_y.json"}, {"edits", edits}, {"output", "y_edited.json"}}.dump(),
                             "application/json");
