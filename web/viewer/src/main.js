@@ -33,7 +33,8 @@ function status(text, isError = false) {
 
 // ---------------------------------------------------------------- scene
 const view = $('view');
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+// No MSAA: points need none, and it multiplies the fill cost (4x with software WebGL).
+const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
 renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
 view.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
@@ -49,7 +50,7 @@ scene.add(sun);
 const state = {
   files: [], origin: null, clouds: {}, meshes: {}, volumes: {}, skeletons: {},
   edit: null,  // {name, draft, edits, redo, selection, group}
-  interacting: false, budget: 250000, colourMode: 'height', frames: [], grown: new Set(),
+  interacting: false, budget: -1, adaptive: 250000, colourMode: 'height', frames: [], grown: new Set(),
 };
 
 let dirty = true;
@@ -173,15 +174,32 @@ async function colourCloud(name) {
 
 // Level of detail: the server sends points in random order, so a prefix is a uniform subsample.
 // While the camera moves only `budget` points are drawn (shared by all clouds); at rest, all.
+// budget -1 (auto): start at 250,000 points and adapt to the measured frame interval so the
+// camera keeps ~30 frames per second on any hardware (between 20,000 and 2,000,000 points).
+function currentBudget() { return state.budget < 0 ? state.adaptive : state.budget; }
 function applyBudget() {
   const names = Object.keys(state.clouds);
   const total = names.reduce((s, k) => s + state.clouds[k].n, 0);
+  const budget = currentBudget();
   for (const k of names) {
     const c = state.clouds[k];
-    const limited = state.interacting && state.budget > 0 && total > state.budget;
-    c.points.geometry.setDrawRange(0, limited ? Math.ceil(c.n * state.budget / total) : c.n);
+    const limited = state.interacting && budget > 0 && total > budget;
+    c.points.geometry.setDrawRange(0, limited ? Math.ceil(c.n * budget / total) : c.n);
   }
   redraw();
+}
+let lastInteractiveFrame = null;
+function adaptBudget(now) {
+  if (state.budget >= 0 || !state.interacting) { lastInteractiveFrame = null; return; }
+  if (lastInteractiveFrame !== null) {
+    const dt = now - lastInteractiveFrame;
+    const scale = Math.min(1.5, Math.max(0.25, 33 / Math.max(1, dt)));
+    if (dt > 40 || dt < 25) {
+      state.adaptive = Math.round(Math.min(2e6, Math.max(2e4, state.adaptive * scale)));
+      applyBudget();
+    }
+  }
+  lastInteractiveFrame = now;
 }
 
 // ---------------------------------------------------------------- meshes
@@ -967,6 +985,7 @@ function loop(t) {
   dirty = false;
   renderer.render(scene, camera);
   if (state.interacting) state.frames.push(t);
+  adaptBudget(t);
 }
 
 // Hooks for the end-to-end tests and the load/orbit measurements (docs/view.md).
@@ -1006,10 +1025,12 @@ window.tv = {
       renderer.render(scene, camera);
       renderer.getContext().finish();
       dirty = false;
+      adaptBudget(performance.now());
       requestAnimationFrame(step);
     };
     requestAnimationFrame(step);
   }),
+  budget: () => currentBudget(),
   drawnPoints: () => Object.values(state.clouds).reduce((s, c) => s + c.points.geometry.drawRange.count, 0),
 };
 

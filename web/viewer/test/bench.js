@@ -25,7 +25,7 @@ const stats = (a) => {
   const viewer = await startViewer(cli, files, out);
   const browser = await launch(chromium, playwright);
   try {
-    for (const run of ['cold', 'warm', 'warm']) {
+    for (const run of ['cold', 'warm']) {
       const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
       const t0 = Date.now();
       await page.goto(viewer.url);
@@ -35,13 +35,14 @@ const stats = (a) => {
       console.log(`${run} load: page shell (DOMContentLoaded) ${dom.toFixed(0)} ms, every layer drawn ${ready.toFixed(0)} ms (wall ${Date.now() - t0} ms)`);
       if (run === 'warm') {
         const n = await page.evaluate(() => window.tv.drawnPoints());
-        for (const budget of [250000, 100000, 0]) {
+        for (const budget of [-1, 250000, 100000, 0]) {
           await page.selectOption('#budget', String(budget));
-          await page.evaluate(() => window.tv.orbit(5));  // warm up
-          const dt = await page.evaluate(() => window.tv.orbit(60));
+          await page.evaluate(() => window.tv.orbit(budget < 0 ? 30 : 5));  // warm up (auto: let it adapt)
+          const dt = await page.evaluate((f) => window.tv.orbit(f), budget === 0 ? 20 : 60);
           const s = stats(dt);
-          const drawn = budget && budget < n ? budget : n;
-          console.log(`orbit drawing ${drawn} of ${n} points: median ${s.median.toFixed(1)} ms/frame (${s.fps.toFixed(1)} fps), p95 ${s.p95.toFixed(1)} ms`);
+          const drawn = await page.evaluate(() => window.tv.budget());
+          const label = budget < 0 ? `auto (settled at ${drawn} points)` : `${budget && budget < n ? budget : n} points`;
+          console.log(`orbit drawing ${label} of ${n}: median ${s.median.toFixed(1)} ms/frame (${s.fps.toFixed(1)} fps), p95 ${s.p95.toFixed(1)} ms`);
         }
       }
       await page.close();
