@@ -27,6 +27,8 @@ find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
 find_package(embree 3 REQUIRED)
 include(TreereconOpenCV)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 # Fuzzing: instrument every module (coverage + ASan/UBSan), not only the fuzz executables.
 if(TREERECON_BUILD_FUZZ)
@@ -50,6 +52,10 @@ treerecon_module(fit DEPS treerecon::core treerecon::cloud treerecon::skeleton t
                  PRIVATE_DEPS treerecon_opensubdiv)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
+treerecon_module(view DEPS treerecon::core treerecon::io treerecon::cloud treerecon::skeleton treerecon::sdf
+                 treerecon::image treerecon::mesh treerecon::eval PkgConfig::HTTPLIB)
+include(TreereconViewer)
+treerecon_embed_viewer(treerecon_view)
 
 add_subdirectory(apps/treerecon)
 
