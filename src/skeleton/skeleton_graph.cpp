@@ -6,7 +6,9 @@
 #include <numeric>
 #include <queue>
 #include <cstdio>
+#include <cstdlib>
 
+#include <Eigen/Eigenvalues>
 #include <tbb/parallel_for.h>
 
 #include "treerecon/core/error.h"
@@ -189,26 +191,6 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
   }
 }
 
-// Walks `steps` nodes from `id` towards the root, or down the main (longest) child.
-int walk(const Tree& t, int id, int steps, bool up, const std::vector<double>& subtree) {
-  for (int k = 0; k < steps; ++k) {
-    const auto i = static_cast<std::size_t>(id);
-    if (up) {
-      if (t.parent[i] < 0) break;
-      id = t.parent[i];
-    } else {
-      if (t.children[i].empty()) break;
-      int best = t.children[i].front();
-      auto len_of = [&](int c) { return static_cast<std::size_t>(c) < subtree.size() ? subtree[static_cast<std::size_t>(c)] : 0.0; };
-      for (int c : t.children[i]) {
-        if (len_of(c) > len_of(best)) best = c;
-      }
-      id = best;
-    }
-  }
-  return id;
-}
-
 std::vector<double> subtree_lengths(const Tree& t) {
   std::vector<double> len(t.size(), 0.0);
   const std::vector<int> order = t.preorder();
@@ -219,92 +201,259 @@ std::vector<double> subtree_lengths(const Tree& t) {
   return len;
 }
 
-// Branch bases: where a lateral branch leaves its parent, binning and contraction both bend
-// the first nodes of the branch along the parent's surface. The side chain's nodes that lie
-// within the parent's radius (+ half a step) of the parent's axis are dropped, the junction is
-// put on the parent's axis line and the branch restarts there, straight to its first clean node.
-void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor) {
-  const std::vector<double> subtree = subtree_lengths(t);
-  for (int j : t.preorder()) {
-    const auto ju = static_cast<std::size_t>(j);
-    if (t.children[ju].size() < 2) continue;
-    int main = t.children[ju].front();
-    for (int c : t.children[ju]) {
-      if (subtree[static_cast<std::size_t>(c)] > subtree[static_cast<std::size_t>(main)]) main = c;
+// Junctions: where a lateral branch leaves its parent, both methods mix the parent's surface
+// with the branch base (path-length bins hold the parent's ring and the branch's first
+// points; contraction pulls the two together), so the parent's axis bends towards the branch
+// and the branch's first nodes run along the parent's surface. Both are rebuilt from the clean
+// parts on either side (the tube fitting of Xu et al. 2007, sec. 3.3, does the same by
+// interpolation across the junction):
+// 1. On each axis (Gravelius order, parents first), the nodes within R + r + step of a junction
+//    (R the axis' radius, r the largest lateral's) are replaced by a cubic Hermite curve between
+//    the clean nodes before and after, with the tangents of the clean parts.
+// 2. Each lateral's nodes within zone_factor x R + step / 2 of the parent's axis are dropped; the
+//    branch restarts on the parent's axis where the line fitted (PCA) to its next clean nodes
+//    meets it (the closest point of the two lines).
+struct JunctionLine {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  Eigen::Vector3d d = Eigen::Vector3d::UnitZ();
+};
+
+bool fit_line(const std::vector<Eigen::Vector3d>& p, JunctionLine& out) {
+  if (p.size() < 2) return false;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : p) c += x;
+  c /= static_cast<double>(p.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& x : p) cov += (x - c) * (x - c).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  if (!(eig.eigenvalues()(2) > 0)) return false;
+  out.c = c;
+  out.d = eig.eigenvectors().col(2).normalized();
+  if (out.d.dot(p.back() - p.front()) < 0) out.d = -out.d;
+  return true;
+}
+
+double line_distance(const JunctionLine& l, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d v = p - l.c;
+  return (v - v.dot(l.d) * l.d).norm();
+}
+
+double surface_distance(const KdTree& cloud_tree, const Eigen::Vector3d& p) {
+  return std::sqrt(static_cast<double>(cloud_tree.nearest(p.cast<float>()).second));
+}
+
+int main_child(const Tree& t, int id, const std::vector<double>& subtree) {
+  const auto& ch = t.children[static_cast<std::size_t>(id)];
+  if (ch.empty()) return -1;
+  auto weight = [&](int c) {
+    return subtree[static_cast<std::size_t>(c)] + (t.pos[static_cast<std::size_t>(c)] - t.pos[static_cast<std::size_t>(id)]).norm();
+  };
+  int best = ch.front();
+  for (int c : ch) {
+    if (weight(c) > weight(best)) best = c;
+  }
+  return best;
+}
+
+// Inserts a node at the point of the chain from `hi` up to `lo` (an ancestor) nearest to b
+// along `dir`, or returns an existing node within a quarter step of it.
+int insert_on_chain(Tree& t, int lo, int hi, const Eigen::Vector3d& b, const Eigen::Vector3d& dir, double step) {
+  std::vector<int> path{hi};
+  while (path.back() != lo && t.parent[static_cast<std::size_t>(path.back())] >= 0) path.push_back(t.parent[static_cast<std::size_t>(path.back())]);
+  std::reverse(path.begin(), path.end());  // lo ... hi, parents first
+  const double sb = b.dot(dir);
+  int best = path.front();
+  double best_d = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+    const int u = path[k], v = path[k + 1];
+    const Eigen::Vector3d pu = t.pos[static_cast<std::size_t>(u)], pv = t.pos[static_cast<std::size_t>(v)];
+    const double su = pu.dot(dir), sv = pv.dot(dir);
+    if (sv - su <= 1e-12 || sb < su || sb > sv) continue;
+    const double f = (sb - su) / (sv - su);
+    const Eigen::Vector3d p = pu + f * (pv - pu);
+    if ((p - pu).norm() < 0.25 * step) return u;
+    if ((p - pv).norm() < 0.25 * step) return v;
+    const int m = t.add(p, u);
+    auto& uch = t.children[static_cast<std::size_t>(u)];
+    uch.erase(std::remove(uch.begin(), uch.end(), v), uch.end());
+    t.parent[static_cast<std::size_t>(v)] = m;
+    t.children[static_cast<std::size_t>(m)].push_back(v);
+    return m;
+  }
+  for (int id : path) {
+    const double d = (t.pos[static_cast<std::size_t>(id)] - b).norm();
+    if (d < best_d) {
+      best_d = d;
+      best = id;
     }
-    const int up = walk(t, j, 3, true, subtree);
-    const int down = walk(t, main, 2, false, subtree);
-    const Eigen::Vector3d a = t.pos[static_cast<std::size_t>(up)], b = t.pos[static_cast<std::size_t>(down)];
-    if ((b - a).norm() < 1e-9) continue;
-    const Eigen::Vector3d axis = (b - a).normalized();
-    auto line_distance = [&](const Eigen::Vector3d& p) {
-      const Eigen::Vector3d v = p - a;
-      return (v - v.dot(axis) * axis).norm();
+  }
+  return best;
+}
+
+void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor, double parent_factor) {
+  const std::vector<double> subtree = subtree_lengths(t);
+  // Axes: each starts at its junction (or the root) and follows the main child.
+  std::vector<std::vector<int>> axes;
+  std::vector<int> axis_parent;
+  {
+    struct Pending {
+      int junction, first, parent_axis;
     };
-    const double r = std::sqrt(static_cast<double>(cloud_tree.nearest(a.cast<float>()).second));
-    const double zone = zone_factor * r + 0.5 * step;
-    const std::vector<int> kids = t.children[ju];
-    for (int c : kids) {
-      if (c == main) continue;
-      std::vector<int> base;
-      int cur = c;
-      while (t.children[static_cast<std::size_t>(cur)].size() == 1 && line_distance(t.pos[static_cast<std::size_t>(cur)]) < zone) {
-        base.push_back(cur);
-        cur = t.children[static_cast<std::size_t>(cur)].front();
+    std::vector<Pending> queue{{-1, t.root, -1}};
+    for (std::size_t qi = 0; qi < queue.size(); ++qi) {
+      const Pending p = queue[qi];
+      std::vector<int> a;
+      if (p.junction >= 0) a.push_back(p.junction);
+      for (int cur = p.first; cur >= 0; cur = main_child(t, cur, subtree)) a.push_back(cur);
+      const int index = static_cast<int>(axes.size());
+      for (std::size_t k = 0; k + 1 < a.size(); ++k) {
+        if (p.junction >= 0 && k == 0) continue;
+        for (int c : t.children[static_cast<std::size_t>(a[k])]) {
+          if (c != a[k + 1]) queue.push_back({a[k], c, index});
+        }
       }
-      if (base.empty()) continue;
-      // cur is the first clean node. The branch restarts on the parent's axis where the line
-      // through its clean part meets it (closest point of the two lines), inserted into the
-      // parent chain between `up` and j.
-      auto& ch = t.children[ju];
-      ch.erase(std::remove(ch.begin(), ch.end(), c), ch.end());
-      for (int bnode : base) {
-        t.alive[static_cast<std::size_t>(bnode)] = false;
-        t.children[static_cast<std::size_t>(bnode)].clear();
-      }
-      int attach = j;
-      const int further = walk(t, cur, 2, false, subtree);
-      const Eigen::Vector3d bd = t.pos[static_cast<std::size_t>(cur)] - t.pos[static_cast<std::size_t>(further)];
-      const double proj_j = (t.pos[ju] - a).dot(axis);
-      if (bd.norm() > 1e-9) {
-        const Eigen::Vector3d e = bd.normalized();
-        const Eigen::Vector3d w0 = a - t.pos[static_cast<std::size_t>(cur)];
-        const double bb = axis.dot(e), dd = axis.dot(w0), ee = e.dot(w0);
-        const double den = 1 - bb * bb;
-        if (den > 1e-6) {
-          const double sa = (bb * ee - dd) / den;  // parameter on the parent line
-          if (sa < proj_j) {
-            // Find the parent-chain edge (u -> v) on the way from j up to `up` that spans sa.
-            int v = j;
-            while (v != up && t.parent[static_cast<std::size_t>(v)] >= 0) {
-              const int u = t.parent[static_cast<std::size_t>(v)];
-              const double pu = (t.pos[static_cast<std::size_t>(u)] - a).dot(axis);
-              if (pu <= sa || u == up) {
-                const double target = std::max(sa, pu);
-                if (target - pu < 0.25 * step || proj_j - target < 0.25 * step) {
-                  attach = (target - pu < 0.25 * step) ? u : j;
-                  break;
-                }
-                auto& uch = t.children[static_cast<std::size_t>(u)];
-                const int m = t.add(a + target * axis, u);
-                auto& uch2 = t.children[static_cast<std::size_t>(u)];
-                (void)uch;
-                uch2.erase(std::remove(uch2.begin(), uch2.end(), v), uch2.end());
-                t.parent[static_cast<std::size_t>(v)] = m;
-                t.children[static_cast<std::size_t>(m)].push_back(v);
-                attach = m;
-                break;
-              }
-              v = u;
+      axes.push_back(std::move(a));
+      axis_parent.push_back(p.parent_axis);
+    }
+  }
+  std::vector<double> radius_at(t.size(), 0.0);  // parent radius at junction nodes
+  for (std::size_t ai = 0; ai < axes.size(); ++ai) {
+    std::vector<int>& a = axes[ai];
+    // 2. Branch base (lateral axes): a[0] is the junction on the parent, already corrected.
+    if (axis_parent[ai] >= 0 && a.size() >= 3) {
+      const std::vector<int>& pa = axes[static_cast<std::size_t>(axis_parent[ai])];
+      const int j = a[0];
+      const auto kj = static_cast<std::size_t>(std::find(pa.begin(), pa.end(), j) - pa.begin());
+      std::vector<Eigen::Vector3d> near;
+      const std::size_t k0 = kj >= 2 ? kj - 2 : 0, k1 = std::min(pa.size() - 1, kj + 2);
+      for (std::size_t k = k0; k <= k1; ++k) near.push_back(t.pos[static_cast<std::size_t>(pa[k])]);
+      JunctionLine parent_line;
+      const double r = radius_at[static_cast<std::size_t>(j)] > 0 ? radius_at[static_cast<std::size_t>(j)]
+                                                                  : surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(j)]);
+      if (fit_line(near, parent_line)) {
+        const double zone = zone_factor * r + 0.5 * step;
+        std::size_t m = 1;
+        while (m + 1 < a.size() && t.children[static_cast<std::size_t>(a[m])].size() == 1 &&
+               line_distance(parent_line, t.pos[static_cast<std::size_t>(a[m])]) < zone) {
+          ++m;
+        }
+        // The clean part: from a[m] over at least 0.2 m or 4 steps, up to a junction or tip.
+        std::vector<Eigen::Vector3d> clean{t.pos[static_cast<std::size_t>(a[m])]};
+        double run = 0;
+        for (std::size_t k = m + 1; k < a.size() && run < std::max(0.2, 4 * step); ++k) {
+          run += (t.pos[static_cast<std::size_t>(a[k])] - t.pos[static_cast<std::size_t>(a[k - 1])]).norm();
+          clean.push_back(t.pos[static_cast<std::size_t>(a[k])]);
+          if (t.children[static_cast<std::size_t>(a[k])].size() != 1) break;
+        }
+        JunctionLine branch_line;
+        bool ok = m > 1 && fit_line(clean, branch_line);
+        if (ok) {
+          const Eigen::Vector3d w0 = parent_line.c - branch_line.c;
+          const double bb = parent_line.d.dot(branch_line.d), dd = parent_line.d.dot(w0), ee = branch_line.d.dot(w0);
+          const double den = 1 - bb * bb;
+          ok = den > 1e-3;
+          if (ok) {
+            const double sj = (t.pos[static_cast<std::size_t>(j)] - parent_line.c).dot(parent_line.d);
+            double sa = (bb * ee - dd) / den;
+            const double reach = r + zone + step;
+            sa = std::clamp(sa, sj - reach, sj + reach);
+            const Eigen::Vector3d b = parent_line.c + sa * parent_line.d;
+            // The chain of the parent around j (a few nodes each way) to insert the new base.
+            const int lo = pa[kj >= 6 ? kj - 6 : 0];
+            const int hi = pa[std::min(pa.size() - 1, kj + 6)];
+            auto& jch = t.children[static_cast<std::size_t>(j)];
+            jch.erase(std::remove(jch.begin(), jch.end(), a[1]), jch.end());
+            for (std::size_t k = 1; k < m; ++k) {
+              t.alive[static_cast<std::size_t>(a[k])] = false;
+              t.children[static_cast<std::size_t>(a[k])].clear();
             }
+            const int base = insert_on_chain(t, lo, hi, b, parent_line.d, step);
+            t.parent[static_cast<std::size_t>(a[m])] = base;
+            t.children[static_cast<std::size_t>(base)].push_back(a[m]);
+            if (radius_at.size() < t.size()) radius_at.resize(t.size(), 0.0);
+            a.erase(a.begin(), a.begin() + static_cast<std::ptrdiff_t>(m));
+            a.insert(a.begin(), base);
           }
         }
       }
-      t.parent[static_cast<std::size_t>(cur)] = attach;
-      t.children[static_cast<std::size_t>(attach)].push_back(cur);
     }
-    const Eigen::Vector3d v = t.pos[ju] - a;
-    t.pos[ju] = a + v.dot(axis) * axis;
+    // 1. Junction zones along this axis.
+    const std::size_t n = a.size();
+    if (n < 3) continue;
+    std::vector<double> s(n, 0.0), surf(n);
+    for (std::size_t k = 1; k < n; ++k) s[k] = s[k - 1] + (t.pos[static_cast<std::size_t>(a[k])] - t.pos[static_cast<std::size_t>(a[k - 1])]).norm();
+    for (std::size_t k = 0; k < n; ++k) surf[k] = surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(a[k])]);
+    std::vector<char> zone(n, 0);
+    const std::size_t first = axis_parent[ai] >= 0 ? 1 : 0;
+    for (std::size_t k = first; k + 1 < n; ++k) {
+      const auto& ch = t.children[static_cast<std::size_t>(a[k])];
+      if (ch.size() < 2 || parent_factor <= 0) continue;
+      // The axis radius: the median surface distance over the nearby nodes (pulled nodes read less).
+      std::vector<double> rs;
+      for (std::size_t q = k >= 6 ? k - 6 : 0; q < std::min(n, k + 7); ++q) rs.push_back(surf[q]);
+      std::nth_element(rs.begin(), rs.begin() + static_cast<std::ptrdiff_t>(rs.size() / 2), rs.end());
+      const double big_r = rs[rs.size() / 2];
+      if (radius_at.size() < t.size()) radius_at.resize(t.size(), 0.0);
+      radius_at[static_cast<std::size_t>(a[k])] = big_r;
+      double small_r = 0;
+      for (int c : ch) {
+        if (c == a[k + 1]) continue;
+        // The lateral's radius a little way out, past the parent's surface.
+        int cur = c;
+        double walked = (t.pos[static_cast<std::size_t>(c)] - t.pos[static_cast<std::size_t>(a[k])]).norm();
+        while (walked < 2 * big_r + 2 * step && t.children[static_cast<std::size_t>(cur)].size() == 1) {
+          const int nx = t.children[static_cast<std::size_t>(cur)].front();
+          walked += (t.pos[static_cast<std::size_t>(nx)] - t.pos[static_cast<std::size_t>(cur)]).norm();
+          cur = nx;
+        }
+        small_r = std::max(small_r, std::min(big_r, surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(cur)])));
+      }
+      const double half = parent_factor * big_r + small_r + step;
+      for (std::size_t q = first; q < n; ++q) {
+        if (std::abs(s[q] - s[k]) < half) zone[q] = 1;
+      }
+    }
+    // Hermite bridges over each run of zone nodes.
+    std::vector<Eigen::Vector3d> pos(n);
+    for (std::size_t k = 0; k < n; ++k) pos[k] = t.pos[static_cast<std::size_t>(a[k])];
+    auto tangent_before = [&](std::size_t l) {  // at pos[l], from the clean nodes before it
+      const std::size_t b = l >= 3 ? l - 3 : 0;
+      const Eigen::Vector3d d = pos[l] - pos[b];
+      return d.norm() > 1e-9 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::Zero();
+    };
+    auto tangent_after = [&](std::size_t r) {
+      const std::size_t e = std::min(n - 1, r + 3);
+      const Eigen::Vector3d d = pos[e] - pos[r];
+      return d.norm() > 1e-9 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::Zero();
+    };
+    for (std::size_t k = 0; k < n;) {
+      if (!zone[k]) {
+        ++k;
+        continue;
+      }
+      std::size_t e = k;
+      while (e + 1 < n && zone[e + 1]) ++e;
+      const bool has_l = k > 0, has_r = e + 1 < n;
+      if (has_l && has_r) {
+        const std::size_t l = k - 1, r = e + 1;
+        const double chord = s[r] - s[l];
+        Eigen::Vector3d tl = tangent_before(l), tr = tangent_after(r);
+        if (tl.isZero()) tl = (pos[r] - pos[l]).normalized();
+        if (tr.isZero()) tr = (pos[r] - pos[l]).normalized();
+        for (std::size_t q = k; q <= e; ++q) {
+          const double u = (s[q] - s[l]) / chord, u2 = u * u, u3 = u2 * u;
+          t.pos[static_cast<std::size_t>(a[q])] = (2 * u3 - 3 * u2 + 1) * pos[l] + (u3 - 2 * u2 + u) * chord * tl +
+                                                   (-2 * u3 + 3 * u2) * pos[r] + (u3 - u2) * chord * tr;
+        }
+      } else if (has_l && k >= 2) {
+        const Eigen::Vector3d tl = tangent_before(k - 1);
+        for (std::size_t q = k; q <= e; ++q) t.pos[static_cast<std::size_t>(a[q])] = pos[k - 1] + (s[q] - s[k - 1]) * tl;
+      } else if (has_r && e + 2 < n) {
+        const Eigen::Vector3d tr = tangent_after(e + 1);
+        for (std::size_t q = k; q <= e; ++q) t.pos[static_cast<std::size_t>(a[q])] = pos[e + 1] - (s[e + 1] - s[q]) * tr;
+      }
+      k = e + 1;
+    }
   }
 }
 
@@ -577,7 +726,10 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   }
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
-  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor);
+  double zf = o.zone_factor, pzf = o.parent_zone_factor;  // TEMP
+  if (const char* e = std::getenv("TR_ZF")) zf = std::atof(e);
+  if (const char* e = std::getenv("TR_PZF")) pzf = std::atof(e);
+  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing, zf, pzf);
   if (o.extend) extend_ends(t, cloud, !o.root.has_value());
   for (int k = 0; k < o.recentre_iterations; ++k) {
     recentre(t, cloud);

@@ -41,6 +41,9 @@ struct FinishOptions {
   int recentre_iterations = 0;
   bool straighten = true;    // restart lateral branches on their parent's axis
   double zone_factor = 3.0;  // branch-base zone: zone_factor x parent radius + step / 2
+  // Parent-side junction zone, rebuilt by a Hermite bridge: parent_zone_factor x parent radius
+  // + lateral radius + step on either side of a junction (0: off).
+  double parent_zone_factor = 1.0;
   bool extend = true;        // move ends out to the end of their points
 };
 
