@@ -6,7 +6,6 @@
 #include <numeric>
 #include <queue>
 #include <cstdio>
-#include <cstdlib>
 
 #include <Eigen/Eigenvalues>
 #include <tbb/parallel_for.h>
@@ -319,11 +318,13 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
   std::vector<double> radius_at(t.size(), 0.0);  // parent radius at junction nodes
   for (std::size_t ai = 0; ai < axes.size(); ++ai) {
     std::vector<int>& a = axes[ai];
+    if (!t.alive[static_cast<std::size_t>(a[0])] || (a.size() > 1 && !t.alive[static_cast<std::size_t>(a[1])])) continue;
     // 2. Branch base (lateral axes): a[0] is the junction on the parent, already corrected.
     if (axis_parent[ai] >= 0 && a.size() >= 3) {
       const std::vector<int>& pa = axes[static_cast<std::size_t>(axis_parent[ai])];
       const int j = a[0];
       const auto kj = static_cast<std::size_t>(std::find(pa.begin(), pa.end(), j) - pa.begin());
+      if (kj >= pa.size()) continue;  // cannot happen: junctions with live laterals are never dropped
       std::vector<Eigen::Vector3d> near;
       const std::size_t k0 = kj >= 2 ? kj - 2 : 0, k1 = std::min(pa.size() - 1, kj + 2);
       for (std::size_t k = k0; k <= k1; ++k) near.push_back(t.pos[static_cast<std::size_t>(pa[k])]);
@@ -332,9 +333,24 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
                                                                   : surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(j)]);
       if (fit_line(near, parent_line)) {
         const double zone = zone_factor * r + 0.5 * step;
+        // Side shoots of the base that stay inside the zone are leftovers of the junction.
+        auto inside_zone = [&](int c) {
+          std::vector<int> stack{c};
+          while (!stack.empty()) {
+            const int v = stack.back();
+            stack.pop_back();
+            if (line_distance(parent_line, t.pos[static_cast<std::size_t>(v)]) >= zone) return false;
+            for (int ch : t.children[static_cast<std::size_t>(v)]) stack.push_back(ch);
+          }
+          return true;
+        };
         std::size_t m = 1;
-        while (m + 1 < a.size() && t.children[static_cast<std::size_t>(a[m])].size() == 1 &&
-               line_distance(parent_line, t.pos[static_cast<std::size_t>(a[m])]) < zone) {
+        while (m + 1 < a.size() && line_distance(parent_line, t.pos[static_cast<std::size_t>(a[m])]) < zone) {
+          const std::vector<int> kids = t.children[static_cast<std::size_t>(a[m])];
+          for (int c : kids) {
+            if (c != a[m + 1] && inside_zone(c)) remove_subtree(t, c);
+          }
+          if (t.children[static_cast<std::size_t>(a[m])].size() != 1) break;
           ++m;
         }
         // The clean part: from a[m] over at least 0.2 m or 4 steps, up to a junction or tip.
@@ -726,10 +742,11 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   }
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
-  double zf = o.zone_factor, pzf = o.parent_zone_factor;  // TEMP
-  if (const char* e = std::getenv("TR_ZF")) zf = std::atof(e);
-  if (const char* e = std::getenv("TR_PZF")) pzf = std::atof(e);
-  if (o.straighten) straighten_junctions(t, cloud_tree, o.node_spacing, zf, pzf);
+  if (o.straighten) {
+    straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor, o.parent_zone_factor);
+    // Junctions now sit on their parent's axis, so the spur test sees the parent's full radius.
+    prune_spurs(t, cloud_tree, o);
+  }
   if (o.extend) extend_ends(t, cloud, !o.root.has_value());
   for (int k = 0; k < o.recentre_iterations; ++k) {
     recentre(t, cloud);
