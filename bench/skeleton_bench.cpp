@@ -2,6 +2,8 @@
 // (accuracy against the known axes as counters) and on the shared real clouds.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <map>
 
@@ -57,6 +59,49 @@ void BM_Synthetic80k(benchmark::State& state) {
   run(state, tree80k().cloud, method, &tree80k().axes);
 }
 BENCHMARK(BM_Synthetic80k)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
+
+// Accuracy over seeds (bench/results/skeleton-accuracy.md): nine 80k-point synthetic trees
+// (seeds 1..9, 3 mm noise); median and minimum recall / precision, median wall seconds per skeleton.
+void BM_SyntheticSeeds(benchmark::State& state) {
+  const auto method = state.range(0) == 0 ? SkeletonMethod::Graph : SkeletonMethod::L1;
+  state.SetLabel(skeleton_method_name(method));
+  std::vector<double> recall, precision, seconds, tips;
+  for (auto _ : state) {
+    recall.clear();
+    precision.clear();
+    seconds.clear();
+    tips.clear();
+    for (std::uint64_t seed = 1; seed <= 9; ++seed) {
+      state.PauseTiming();
+      SyntheticAxisTreeOptions to;
+      to.points = 80000;
+      to.seed = seed;
+      const SyntheticAxisTree t = make_synthetic_axis_tree(to);
+      state.ResumeTiming();
+      SkeletonOptions o;
+      o.method = method;
+      Report report;
+      const auto start = std::chrono::steady_clock::now();
+      const Skeleton s = skeletonize(t.cloud, "bench", o, Progress::silent(), report);
+      seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      const SkeletonAccuracy acc = compare_to_axes(s, t.axes, 0.05, 0.01, 0.01);
+      recall.push_back(acc.recall);
+      precision.push_back(acc.precision);
+      tips.push_back(s.tip_count());
+    }
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  state.counters["recall_median"] = median(recall);
+  state.counters["precision_median"] = median(precision);
+  state.counters["recall_min"] = *std::min_element(recall.begin(), recall.end());
+  state.counters["precision_min"] = *std::min_element(precision.begin(), precision.end());
+  state.counters["s_median"] = median(seconds);
+  state.counters["tips_median"] = median(tips);  // true: 16
+}
+BENCHMARK(BM_SyntheticSeeds)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
 
 void BM_Shared(benchmark::State& state, const char* file) {
   const std::string path = std::string(TREERECON_SHARED_DATA) + "/clouds/" + file;
