@@ -4,6 +4,7 @@
 // the sdf module's volume is adapted to.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <numbers>
 
 #include "../tests/growth/growth_test_util.h"
@@ -112,6 +113,39 @@ void BM_GrowTreeOakSummer(benchmark::State& state) {
   state.counters["covered_fraction"] = t.fill.covered_fraction;
 }
 BENCHMARK(BM_GrowTreeOakSummer)->Unit(benchmark::kMillisecond);
+
+// The preset check: summer crown fill (front IoU against the volume) for one preset over seeds
+// 1-12 in two volumes, the 10 m ellipsoid and a narrow 5 m one (1.5 m crown radius).
+void BM_PresetFill(benchmark::State& state, const char* species) {
+  const GrowthVolume volumes[] = {test::ellipsoid_volume(), test::ellipsoid_volume(5.0, 1.5, 1.5, 1.5, 0.12)};
+  const GrowthParameters p = load_species(species);
+  double lo = 1, hi = 0, sum = 0, seed1 = 0;
+  int runs = 0;
+  for (auto _ : state) {
+    lo = 1, hi = 0, sum = 0, runs = 0;
+    for (const GrowthVolume& vol : volumes) {
+      for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+        const GrownTree t = grow_tree(vol, p, foliage_options(p, vol.height), Season::Summer, seed);
+        lo = std::min(lo, t.fill.iou);
+        hi = std::max(hi, t.fill.iou);
+        sum += t.fill.iou;
+        if (runs == 0) seed1 = t.fill.iou;
+        ++runs;
+      }
+    }
+  }
+  state.counters["iou_seed1"] = seed1;
+  state.counters["iou_min"] = lo;
+  state.counters["iou_mean"] = sum / runs;
+  state.counters["iou_max"] = hi;
+}
+BENCHMARK_CAPTURE(BM_PresetFill, acacia, "acacia")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, apple, "apple")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, birch, "birch")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, maple, "maple")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, oak, "oak")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, pine, "pine")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_PresetFill, willow, "willow")->Unit(benchmark::kMillisecond)->Iterations(1);
 
 void BM_CrownFill(benchmark::State& state) {
   const GrowthVolume vol = test::ellipsoid_volume();

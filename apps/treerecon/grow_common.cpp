@@ -155,6 +155,9 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
     ctx.report.set("growth/crowded_buds", tree.stats.crowded_buds);
     ctx.report.set("growth/pruned_internodes", tree.stats.pruned_internodes);
     ctx.report.set("growth/internode_cap_reached", tree.stats.internode_cap_reached);
+    ctx.report.set("growth/fill_points", tree.stats.fill_points);
+    ctx.report.set("growth/fill_internodes", tree.stats.fill_internodes);
+    ctx.report.set("growth/fill_steps", tree.stats.fill_steps);
     ctx.report.set("leaf_cards", tree.leaf_cards);
     ctx.report.set("skeleton/nodes", tree.skeleton.size());
     ctx.report.set("skeleton/tips", tree.skeleton.tip_count());
@@ -167,6 +170,15 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
                                                                            mask->width, mask->height);
       const double iou = silhouette_iou(tree_px, mask->pixels);
       ctx.report.set("iou_mask", iou);
+      // Where the IoU is lost: mask not covered by the tree, tree outside the mask.
+      std::size_t both = 0, in_mask = 0, in_tree = 0;
+      for (std::size_t i = 0; i < tree_px.size() && i < mask->pixels.size(); ++i) {
+        both += (tree_px[i] && mask->pixels[i]) ? 1 : 0;
+        in_mask += mask->pixels[i] ? 1 : 0;
+        in_tree += tree_px[i] ? 1 : 0;
+      }
+      ctx.report.set("mask/covered_fraction", in_mask ? static_cast<double>(both) / static_cast<double>(in_mask) : 0.0);
+      ctx.report.set("mask/tree_inside_fraction", in_tree ? static_cast<double>(both) / static_cast<double>(in_tree) : 0.0);
       ctx.progress.message("grow: silhouette IoU against the mask " + std::to_string(iou));
     }
   }

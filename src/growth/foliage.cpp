@@ -142,9 +142,31 @@ Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season seas
   m.base_color_png = leaf_texture_png(128);
   mesh.materials.push_back(std::move(m));
 
-  auto add_card = [&](const Eigen::Vector3d& base, const Eigen::Vector3d& dir) {
-    const double len = length * rng.uniform(0.85, 1.15);
-    const double wid = len / o.leaf_aspect;
+  const bool clip = static_cast<bool>(o.clip_distance);
+  auto outside = [&](const Eigen::Vector3d& p) { return o.clip_distance(p) > 0.0; };
+  auto add_card = [&](const Eigen::Vector3d& base, Eigen::Vector3d dir) {
+    double len = length * rng.uniform(0.85, 1.15);
+    double wid = len / o.leaf_aspect;
+    if (clip) {
+      const Eigen::Vector3d tip = base + len * dir;
+      const double dt = o.clip_distance(tip);
+      if (dt > 0.0) {
+        // Turn the leaf into the tangent plane at its tip: it then lies along the boundary and
+        // covers the rim of the crown instead of poking out of it.
+        const double h = 0.25 * len;
+        Eigen::Vector3d g;
+        for (int k = 0; k < 3; ++k) {
+          Eigen::Vector3d e = Eigen::Vector3d::Zero();
+          e[k] = h;
+          g[k] = o.clip_distance(tip + e) - o.clip_distance(tip - e);
+        }
+        if (g.norm() > 1e-12) {
+          g.normalize();
+          const Eigen::Vector3d r = dir - std::max(0.0, dir.dot(g)) * g;
+          if (r.norm() > 1e-9) dir = r.normalized();
+        }
+      }
+    }
     Eigen::Vector3d side = dir.cross(kUp);
     side = side.norm() < 1e-6 ? any_perpendicular(dir) : side.normalized();
     // Random twist about the leaf axis: cards face every way, so the crown reads from all sides.
@@ -158,6 +180,18 @@ Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season seas
           std::lround(lerp8(look.color_a[static_cast<std::size_t>(k)], look.color_b[static_cast<std::size_t>(k)], t) * shade), 0L, 255L));
     }
     col[3] = 255;
+    if (clip) {
+      // Shrink about the base while a corner is outside. The corners lie within
+      // 0.5 * hypot(len, wid) of the card's centre, so one distance there usually settles it.
+      for (int attempt = 0; attempt < 4; ++attempt) {
+        const Eigen::Vector3d c = base + 0.5 * len * dir;
+        if (o.clip_distance(c) <= -0.5 * std::hypot(len, wid)) break;
+        const Eigen::Vector3d hw = 0.5 * wid * side, end = base + len * dir;
+        if (!outside(base - hw) && !outside(base + hw) && !outside(end + hw) && !outside(end - hw)) break;
+        len *= 0.6;
+        wid *= 0.6;
+      }
+    }
     const auto b = static_cast<std::uint32_t>(mesh.positions.size());
     const Eigen::Vector3d half = 0.5 * wid * side;
     const Eigen::Vector3d tip = base + len * dir;

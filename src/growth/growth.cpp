@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <sstream>
 
@@ -17,6 +18,9 @@ namespace {
 constexpr double kDeg = std::numbers::pi / 180.0;
 const Eigen::Vector3d kUp(0, 1, 0);
 constexpr double kStemGravitropism = 0.15;
+constexpr double kFillInfluence = 6.0;     // fill: influence radius in kill distances
+constexpr double kMaxFillCells = 262144;   // fill: attraction-point grid and node grid size cap
+constexpr int kFillTries = 3;              // fill: a point whose nodes went stale this often is dropped
 
 std::string metres(double v) {
   std::ostringstream s;
@@ -116,6 +120,7 @@ class Simulation {
     progress.end();
     stats_.shoots = static_cast<int>(shoots_.size());
     stats_.internode_length = base_length_;
+    if (!stats_.internode_cap_reached) fill_gaps(progress);
   }
 
   const std::vector<Node>& nodes() const { return nodes_; }
@@ -276,6 +281,15 @@ class Simulation {
         }
         if (!inside(q)) {
           // The method's core rule: a bud whose next internode leaves the volume goes stale.
+          // Its last, shorter internode (half length) still grows when that stays inside, so the
+          // crown reaches closer to the boundary.
+          const Eigen::Vector3d half = from + d * (0.5 * length);
+          if (inside(half) && static_cast<int>(nodes_.size()) - 1 < 2 * p_.max_internodes) {
+            nodes_.push_back({half, s.tip});
+            s.tip = static_cast<int>(nodes_.size()) - 1;
+            s.length += 1;
+            grew = true;
+          }
           s.state = ShootState::Stale;
           ++stats_.stale_buds;
           stale_nodes_.push_back(s.tip);
@@ -292,6 +306,195 @@ class Simulation {
       }
     }
     return grew;
+  }
+
+  // Space colonization (Runions, Lane & Prusinkiewicz 2007, "Modeling trees with a space
+  // colonization algorithm") continuing the growth into the parts of the volume the cycles left
+  // empty (Stava's light-driven model would grow toward such gaps; our light-free cycles do not).
+  // Attraction points on a jittered grid of spacing dk (the kill distance, a few internodes, so
+  // the density follows the volume's scale) fill the volume above the pruned bole; every point
+  // within dk of a node is removed. Each remaining point pulls its nearest node within the
+  // influence radius; a pulled node grows one internode toward the mean direction of its
+  // points, under the same containment rule (a step leaving the volume makes the node stale
+  // for the fill). New nodes kill the points within dk. Runs until no node grows.
+  void fill_gaps(Progress& progress) {
+    if (p_.fill_cycles <= 0 || nodes_.size() < 2) return;
+    const double len = base_length_ * std::pow(p_.internode_length_age_factor, std::max(0, stats_.cycles - 1));
+    const double dk = p_.fill_kill_distance * len;
+    const double di = kFillInfluence * dk;
+    const Eigen::Vector3d lo = vol_.bounds.min();
+    const Eigen::Vector3d ext = vol_.bounds.sizes().cwiseMax(1e-6);
+    // Attraction points: a jittered grid, at most ~kMaxFillPoints^... cells (spacing grows for huge volumes).
+    double sp = dk;
+    while ((ext / sp).prod() > kMaxFillCells) sp *= 1.2;
+    std::array<int, 3> pd{};
+    for (int k = 0; k < 3; ++k) pd[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / sp)));
+    std::vector<Eigen::Vector3d> pts;
+    const double y_min = std::max(prune_height_, lo.y());
+    for (int iz = 0; iz < pd[2]; ++iz) {
+      for (int iy = 0; iy < pd[1]; ++iy) {
+        for (int ix = 0; ix < pd[0]; ++ix) {
+          const Eigen::Vector3d q = lo + sp * Eigen::Vector3d(ix + rng_.uniform(0.15, 0.85), iy + rng_.uniform(0.15, 0.85),
+                                                              iz + rng_.uniform(0.15, 0.85));
+          if (q.y() < y_min || !inside(q)) continue;
+          pts.push_back(q);
+        }
+      }
+    }
+    if (pts.empty()) return;
+
+    // Nodes in a hash grid of cell dk (nodes are only added).
+    const double c = std::max(dk, std::cbrt(ext.prod() / kMaxFillCells));
+    std::array<int, 3> nd{};
+    for (int k = 0; k < 3; ++k) nd[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / c)) + 1);
+    std::vector<std::vector<int>> bucket(static_cast<std::size_t>(nd[0]) * static_cast<std::size_t>(nd[1]) *
+                                         static_cast<std::size_t>(nd[2]));
+    auto cell_of = [&](const Eigen::Vector3d& q) {
+      std::array<int, 3> ci{};
+      for (int k = 0; k < 3; ++k) ci[k] = std::clamp(static_cast<int>(std::floor((q[k] - lo[k]) / c)), 0, nd[k] - 1);
+      return ci;
+    };
+    auto bucket_at = [&](int x, int y, int z) -> std::vector<int>& {
+      return bucket[(static_cast<std::size_t>(z) * static_cast<std::size_t>(nd[1]) + static_cast<std::size_t>(y)) *
+                        static_cast<std::size_t>(nd[0]) + static_cast<std::size_t>(x)];
+    };
+    // A node may sprout in the fill when it is above the pruned bole (the bole stays bare).
+    std::vector<std::uint8_t> can_grow;
+    auto add_to_grid = [&](int id) {
+      const Eigen::Vector3d& q = nodes_[static_cast<std::size_t>(id)].pos;
+      const auto ci = cell_of(q);
+      bucket_at(ci[0], ci[1], ci[2]).push_back(id);
+      can_grow.push_back(id > 0 && q.y() >= prune_height_ ? 1 : 0);
+    };
+    for (int id = 0; id < static_cast<int>(nodes_.size()); ++id) add_to_grid(id);
+
+    // Nearest growable node within `radius` (ring search; -1 if none).
+    auto nearest = [&](const Eigen::Vector3d& q, double radius, bool growable_only) {
+      const auto ci = cell_of(q);
+      const int rings = static_cast<int>(std::ceil(radius / c));
+      int best = -1;
+      double best_d2 = radius * radius;
+      for (int r = 0; r <= rings; ++r) {
+        if (best >= 0 && (r - 1) * c > std::sqrt(best_d2)) break;  // farther rings cannot be closer
+        for (int z = std::max(0, ci[2] - r); z <= std::min(nd[2] - 1, ci[2] + r); ++z) {
+          for (int y = std::max(0, ci[1] - r); y <= std::min(nd[1] - 1, ci[1] + r); ++y) {
+            for (int x = std::max(0, ci[0] - r); x <= std::min(nd[0] - 1, ci[0] + r); ++x) {
+              if (std::max({std::abs(x - ci[0]), std::abs(y - ci[1]), std::abs(z - ci[2])}) != r) continue;
+              for (int id : bucket_at(x, y, z)) {
+                if (growable_only && !can_grow[static_cast<std::size_t>(id)]) continue;
+                const double d2 = (nodes_[static_cast<std::size_t>(id)].pos - q).squaredNorm();
+                if (d2 < best_d2 || (d2 == best_d2 && id < best)) {
+                  best_d2 = d2;
+                  best = id;
+                }
+              }
+            }
+          }
+        }
+      }
+      return best;
+    };
+
+    // Points already within the kill distance of the tree are filled.
+    std::size_t keep = 0;
+    for (const Eigen::Vector3d& q : pts) {
+      if (nearest(q, dk, false) < 0) pts[keep++] = q;
+    }
+    pts.resize(keep);
+    stats_.fill_points = static_cast<int>(pts.size());
+    if (pts.empty()) return;
+    std::vector<int> owner(pts.size());
+    std::vector<std::uint8_t> failures(pts.size(), 0);
+    for (std::size_t i = 0; i < pts.size(); ++i) owner[i] = nearest(pts[i], di, true);
+
+    std::vector<Eigen::Vector3d> pull;  // per node, sum of unit directions to its points
+    std::vector<int> pulled;
+    progress.begin("growth: filling the volume", static_cast<std::size_t>(p_.fill_cycles));
+    const int cap = 2 * p_.max_internodes;
+    for (int step = 0; step < p_.fill_cycles && !pts.empty(); ++step) {
+      stats_.fill_steps = step + 1;
+      pull.assign(nodes_.size(), Eigen::Vector3d::Zero());
+      pulled.clear();
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const int o = owner[i];
+        if (o < 0) continue;
+        const Eigen::Vector3d d = pts[i] - nodes_[static_cast<std::size_t>(o)].pos;
+        if (pull[static_cast<std::size_t>(o)].isZero()) pulled.push_back(o);
+        pull[static_cast<std::size_t>(o)] += d.normalized();
+      }
+      if (pulled.empty()) break;
+      std::sort(pulled.begin(), pulled.end());
+      const std::size_t first_new = nodes_.size();
+      std::vector<int> failed;
+      for (int o : pulled) {
+        if (static_cast<int>(nodes_.size()) - 1 >= cap) {
+          stats_.internode_cap_reached = true;
+          break;
+        }
+        const Eigen::Vector3d from = nodes_[static_cast<std::size_t>(o)].pos;
+        Eigen::Vector3d d = pull[static_cast<std::size_t>(o)];
+        if (d.norm() < 0.3) {  // points on opposite sides: head for the nearest one instead
+          double best = std::numeric_limits<double>::max();
+          for (std::size_t i = 0; i < pts.size(); ++i) {
+            if (owner[i] != o) continue;
+            const double d2 = (pts[i] - from).squaredNorm();
+            if (d2 < best) {
+              best = d2;
+              d = pts[i] - from;
+            }
+          }
+        }
+        d = perturb(d.normalized(), 0.5 * p_.apical_angle_variance, rng_);
+        d = (d + 0.5 * p_.gravitropism * kUp).normalized();
+        if (!d.allFinite()) continue;
+        const Eigen::Vector3d q = from + d * len;
+        if (!inside(q)) {
+          // Containment as in the cycles: this node cannot grow that way (stale for the fill).
+          can_grow[static_cast<std::size_t>(o)] = 0;
+          failed.push_back(o);
+          ++stats_.stale_buds;
+          continue;
+        }
+        const int id = static_cast<int>(nodes_.size());
+        nodes_.push_back({q, o});
+        add_to_grid(id);
+        ++stats_.fill_internodes;
+      }
+      // New nodes kill the points within dk and may become the nearest node of others.
+      keep = 0;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        bool killed = false;
+        int o = owner[i];
+        double od2 = o >= 0 ? (nodes_[static_cast<std::size_t>(o)].pos - pts[i]).squaredNorm() : di * di;
+        for (std::size_t n = first_new; n < nodes_.size(); ++n) {
+          const double d2 = (nodes_[n].pos - pts[i]).squaredNorm();
+          if (d2 <= dk * dk) {
+            killed = true;
+            break;
+          }
+          if (d2 < od2) {
+            od2 = d2;
+            o = static_cast<int>(n);
+          }
+        }
+        if (killed) continue;
+        if (o >= 0 && !can_grow[static_cast<std::size_t>(o)]) {
+          // Its node went stale: after a few tries the point is unreachable (a thin pocket).
+          if (++failures[i] >= kFillTries) continue;
+          o = nearest(pts[i], di, true);
+        }
+        pts[keep] = pts[i];
+        owner[keep] = o;
+        failures[keep] = failures[i];
+        ++keep;
+      }
+      pts.resize(keep);
+      owner.resize(keep);
+      failures.resize(keep);
+      progress.update(static_cast<std::size_t>(step + 1));
+      if (nodes_.size() == first_new || stats_.internode_cap_reached) break;
+    }
+    progress.end();
   }
 
   const GrowthVolume& vol_;
@@ -467,7 +670,14 @@ GrownTree grow_tree(const GrowthVolume& volume, const GrowthParameters& params, 
   // Foliage draws from its own stream so changing leaf options never changes the branches.
   Rng leaf_rng(seed ^ 0x9e3779b97f4a7c15ULL);
   progress.begin("growth: leaves");
-  t.foliage = make_foliage(t.skeleton, foliage, season, leaf_rng);
+  FoliageOptions fo = foliage;
+  if (!fo.clip_distance) {
+    // Leaves end where the volume ends (the height limit included), like the branches.
+    fo.clip_distance = [&volume](const Eigen::Vector3d& q) {
+      return std::max(volume.distance(q), q.y() - volume.height);
+    };
+  }
+  t.foliage = make_foliage(t.skeleton, fo, season, leaf_rng);
   progress.end();
   t.leaf_cards = static_cast<int>(t.foliage.triangle_count() / 2);
   t.fill = crown_fill(volume, t.skeleton, t.foliage);

@@ -4,6 +4,7 @@
 // and colour: spring small, light green, dense; summer full and green; autumn fewer, larger,
 // yellow to red; winter bare.
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -29,6 +30,11 @@ struct FoliageOptions {
   double tree_height = 10.0;        // sizes scale by tree_height / 10
   double density_scale = 1.0;       // user override (--leaf-density), multiplies the season's
   double size_scale = 1.0;          // user override (--leaf-size), multiplies the season's
+  // When set (the bounding volume's SDF, < 0 inside, Lipschitz <= 1), leaf cards are kept inside
+  // the volume: a card whose tip pokes out is turned into the boundary's tangent plane at its tip,
+  // then shrunk about its base while a corner stays outside, so the crown's silhouette ends where
+  // the volume's does. Draws no random numbers (the same leaves, only moved).
+  std::function<double(const Eigen::Vector3d&)> clip_distance;
 };
 
 // Foliage options from a species' parameters and the tree height (metres).

@@ -36,6 +36,9 @@ struct GrowthStats {
   int crowded_buds = 0;      // shoots stopped by space competition (a full grid cell)
   int pruned_internodes = 0; // removed by low-branch pruning
   int bent_branches = 0;     // axes rotated by gravity bending
+  int fill_points = 0;       // attraction points left in unfilled parts of the volume after the cycles
+  int fill_internodes = 0;   // internodes grown by the space-colonization fill
+  int fill_steps = 0;        // fill steps run
   bool internode_cap_reached = false;
   double internode_length = 0.0;  // metres, at cycle 0 after scaling
 };

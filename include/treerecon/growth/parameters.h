@@ -49,6 +49,10 @@ struct GrowthParameters {
   // Ours: simulation length, pipe model, foliage.
   int cycles = 20;                  // growth cycles (years); growth stops earlier when no bud can grow
   int max_internodes = 40000;       // safety cap on the size of the tree
+  // Space colonization after the cycles (Runions et al. 2007): growth continues into the parts
+  // of the volume the cycles left empty, so the crown fills the volume.
+  int fill_cycles = 40;             // space-colonization steps at most (0 = off)
+  double fill_kill_distance = 2.0;  // attraction-point spacing and kill distance, in internodes
   double pipe_exponent = 2.3;       // r^n = sum r_i^n at every junction (pipe model)
   double tip_radius = 0.004;        // metres; used only when the volume gives no trunk radius
   double leaf_size = 0.35;          // leaf card length, metres for a 10 m tree
