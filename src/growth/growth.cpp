@@ -20,6 +20,8 @@ const Eigen::Vector3d kUp(0, 1, 0);
 constexpr double kStemGravitropism = 0.15;
 constexpr double kFillInfluence = 6.0;     // fill: influence radius in kill distances
 constexpr double kMaxFillCells = 262144;   // fill: attraction-point grid and node grid size cap
+constexpr double kFillShell = 3.0;        // fill: shell depth (kill distances) below the boundary
+constexpr double kRimKill = 1.0;          // fill: kill distance (internodes) in the boundary shell
 constexpr int kFillTries = 3;              // fill: a point whose nodes went stale this often is dropped
 
 std::string metres(double v) {
@@ -330,14 +332,22 @@ class Simulation {
     std::array<int, 3> pd{};
     for (int k = 0; k < 3; ++k) pd[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / sp)));
     std::vector<Eigen::Vector3d> pts;
+    std::vector<double> kill;  // per point kill distance
     const double y_min = std::max(prune_height_, lo.y());
     for (int iz = 0; iz < pd[2]; ++iz) {
       for (int iy = 0; iy < pd[1]; ++iy) {
         for (int ix = 0; ix < pd[0]; ++ix) {
           const Eigen::Vector3d q = lo + sp * Eigen::Vector3d(ix + rng_.uniform(0.15, 0.85), iy + rng_.uniform(0.15, 0.85),
                                                               iz + rng_.uniform(0.15, 0.85));
-          if (q.y() < y_min || !inside(q)) continue;
+          if (q.y() < y_min) continue;
+          // Only the outer shell of the crown is filled: leaves grow where the light is (a
+          // real crown's interior is mostly bare wood), and the shell is what is seen.
+          const double dq = std::max(vol_.distance(q), q.y() - vol_.height);
+          if (dq > 0.0 || dq < -kFillShell * dk) continue;
           pts.push_back(q);
+          // Points along the boundary must come nearer (one internode): the rim is what the
+          // silhouette is made of.
+          kill.push_back(dq > -dk ? kRimKill * len : dk);
         }
       }
     }
@@ -367,9 +377,20 @@ class Simulation {
       can_grow.push_back(id > 0 && q.y() >= prune_height_ ? 1 : 0);
     };
     for (int id = 0; id < static_cast<int>(nodes_.size()); ++id) add_to_grid(id);
+    // Only leaf-bearing nodes (the thin twigs, as make_foliage places leaves) fill space: a bare
+    // limb passing a gap leaves it empty in the silhouette. Nodes precede their children.
+    std::vector<int> tips(nodes_.size(), 0);
+    std::vector<std::uint8_t> has_child(nodes_.size(), 0);
+    for (std::size_t i = 1; i < nodes_.size(); ++i) has_child[static_cast<std::size_t>(nodes_[i].parent)] = 1;
+    for (std::size_t i = nodes_.size(); i-- > 0;) {
+      if (!has_child[i]) tips[i] += 1;
+      if (nodes_[i].parent >= 0) tips[static_cast<std::size_t>(nodes_[i].parent)] += tips[i];
+    }
+    std::vector<std::uint8_t> leafy(nodes_.size());
+    for (std::size_t i = 0; i < nodes_.size(); ++i) leafy[i] = i > 0 && tips[i] <= p_.foliage_tip_count ? 1 : 0;
 
     // Nearest growable node within `radius` (ring search; -1 if none).
-    auto nearest = [&](const Eigen::Vector3d& q, double radius, bool growable_only) {
+    auto nearest = [&](const Eigen::Vector3d& q, double radius, const std::vector<std::uint8_t>& allowed) {
       const auto ci = cell_of(q);
       const int rings = static_cast<int>(std::ceil(radius / c));
       int best = -1;
@@ -381,7 +402,7 @@ class Simulation {
             for (int x = std::max(0, ci[0] - r); x <= std::min(nd[0] - 1, ci[0] + r); ++x) {
               if (std::max({std::abs(x - ci[0]), std::abs(y - ci[1]), std::abs(z - ci[2])}) != r) continue;
               for (int id : bucket_at(x, y, z)) {
-                if (growable_only && !can_grow[static_cast<std::size_t>(id)]) continue;
+                if (!allowed[static_cast<std::size_t>(id)]) continue;
                 const double d2 = (nodes_[static_cast<std::size_t>(id)].pos - q).squaredNorm();
                 if (d2 < best_d2 || (d2 == best_d2 && id < best)) {
                   best_d2 = d2;
@@ -395,17 +416,22 @@ class Simulation {
       return best;
     };
 
-    // Points already within the kill distance of the tree are filled.
+    // Points already within the kill distance of a leafy node are filled.
     std::size_t keep = 0;
-    for (const Eigen::Vector3d& q : pts) {
-      if (nearest(q, dk, false) < 0) pts[keep++] = q;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      if (nearest(pts[i], kill[i], leafy) < 0) {
+        pts[keep] = pts[i];
+        kill[keep] = kill[i];
+        ++keep;
+      }
     }
     pts.resize(keep);
+    kill.resize(keep);
     stats_.fill_points = static_cast<int>(pts.size());
     if (pts.empty()) return;
     std::vector<int> owner(pts.size());
     std::vector<std::uint8_t> failures(pts.size(), 0);
-    for (std::size_t i = 0; i < pts.size(); ++i) owner[i] = nearest(pts[i], di, true);
+    for (std::size_t i = 0; i < pts.size(); ++i) owner[i] = nearest(pts[i], di, can_grow);
 
     std::vector<Eigen::Vector3d> pull;  // per node, sum of unit directions to its points
     std::vector<int> pulled;
@@ -447,7 +473,8 @@ class Simulation {
         d = perturb(d.normalized(), 0.5 * p_.apical_angle_variance, rng_);
         d = (d + 0.5 * p_.gravitropism * kUp).normalized();
         if (!d.allFinite()) continue;
-        const Eigen::Vector3d q = from + d * len;
+        Eigen::Vector3d q = from + d * len;
+        if (!inside(q)) q = from + d * (0.5 * len);  // a last, shorter internode at the boundary
         if (!inside(q)) {
           // Containment as in the cycles: this node cannot grow that way (stale for the fill).
           can_grow[static_cast<std::size_t>(o)] = 0;
@@ -468,7 +495,7 @@ class Simulation {
         double od2 = o >= 0 ? (nodes_[static_cast<std::size_t>(o)].pos - pts[i]).squaredNorm() : di * di;
         for (std::size_t n = first_new; n < nodes_.size(); ++n) {
           const double d2 = (nodes_[n].pos - pts[i]).squaredNorm();
-          if (d2 <= dk * dk) {
+          if (d2 <= kill[i] * kill[i]) {
             killed = true;
             break;
           }
@@ -481,14 +508,16 @@ class Simulation {
         if (o >= 0 && !can_grow[static_cast<std::size_t>(o)]) {
           // Its node went stale: after a few tries the point is unreachable (a thin pocket).
           if (++failures[i] >= kFillTries) continue;
-          o = nearest(pts[i], di, true);
+          o = nearest(pts[i], di, can_grow);
         }
         pts[keep] = pts[i];
+        kill[keep] = kill[i];
         owner[keep] = o;
         failures[keep] = failures[i];
         ++keep;
       }
       pts.resize(keep);
+      kill.resize(keep);
       owner.resize(keep);
       failures.resize(keep);
       progress.update(static_cast<std::size_t>(step + 1));
