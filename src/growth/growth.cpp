@@ -451,7 +451,6 @@ class Simulation {
       if (pulled.empty()) break;
       std::sort(pulled.begin(), pulled.end());
       const std::size_t first_new = nodes_.size();
-      std::vector<int> failed;
       for (int o : pulled) {
         if (static_cast<int>(nodes_.size()) - 1 >= cap) {
           stats_.internode_cap_reached = true;
@@ -478,8 +477,8 @@ class Simulation {
         if (!inside(q)) {
           // Containment as in the cycles: this node cannot grow that way (stale for the fill).
           can_grow[static_cast<std::size_t>(o)] = 0;
-          failed.push_back(o);
           ++stats_.stale_buds;
+          stale_nodes_.push_back(o);
           continue;
         }
         const int id = static_cast<int>(nodes_.size());

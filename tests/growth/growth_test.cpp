@@ -231,8 +231,8 @@ TEST(Growth, SummerCrownFillsTheVolumeSilhouette) {
   for (const std::string name : {"oak"}) {
     const GrowthParameters p = load_species(name);
     const GrownTree t = grow_tree(vol, p, foliage_options(p, vol.height), Season::Summer, 1);
-    EXPECT_GE(t.fill.iou, 0.85) << name;
-    EXPECT_GE(t.fill.covered_fraction, 0.85) << name;
+    EXPECT_GE(t.fill.iou, 0.90) << name;  // 0.932 since the leaves stay inside and the fill
+    EXPECT_GE(t.fill.covered_fraction, 0.90) << name;
   }
 }
 
