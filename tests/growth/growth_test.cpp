@@ -54,7 +54,7 @@ TEST(GrowthParameters, EveryParameterHasARangeHoldingItsDefault) {
     EXPECT_GE(v, s.min) << s.name;
     EXPECT_LE(v, s.max) << s.name;
   }
-  EXPECT_EQ(names.size(), 31u);
+  EXPECT_EQ(names.size(), 33u);
   // Round trip through JSON.
   const GrowthParameters oak = load_species("oak");
   const GrowthParameters back = parameters_from_json(parameters_to_json(oak), "rt");
