@@ -54,7 +54,7 @@ TEST(GrowthParameters, EveryParameterHasARangeHoldingItsDefault) {
     EXPECT_GE(v, s.min) << s.name;
     EXPECT_LE(v, s.max) << s.name;
   }
-  EXPECT_EQ(names.size(), 31u);
+  EXPECT_EQ(names.size(), 33u);
   // Round trip through JSON.
   const GrowthParameters oak = load_species("oak");
   const GrowthParameters back = parameters_from_json(parameters_to_json(oak), "rt");
@@ -231,8 +231,8 @@ TEST(Growth, SummerCrownFillsTheVolumeSilhouette) {
   for (const std::string name : {"oak"}) {
     const GrowthParameters p = load_species(name);
     const GrownTree t = grow_tree(vol, p, foliage_options(p, vol.height), Season::Summer, 1);
-    EXPECT_GE(t.fill.iou, 0.85) << name;
-    EXPECT_GE(t.fill.covered_fraction, 0.85) << name;
+    EXPECT_GE(t.fill.iou, 0.90) << name;  // 0.932 since the leaves stay inside and the fill
+    EXPECT_GE(t.fill.covered_fraction, 0.90) << name;
   }
 }
 
