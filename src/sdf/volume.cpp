@@ -5,7 +5,11 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <type_traits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -25,6 +29,108 @@ inline double smin(double a, double b, double k) {
   if (k <= 0) return std::min(a, b);
   const double h = std::max(k - std::abs(a - b), 0.0) / k;
   return std::min(a, b) - h * h * k * 0.25;
+}
+
+// One primitive's exact distance (Quilez: sdCappedCylinder, sdSphere, sdBox); c: centre on X,
+// a: radius (half width), ym / hh: mid height and half height. Shared by the scan and the grid,
+// so both give the same bits.
+template <PrimitiveKind K>
+inline double primitive_sdf(double c, double a, double ym, double hh, double x, double y, double z) {
+  const double dx = x - c;
+  if constexpr (K == PrimitiveKind::Cylinder) {
+    const double qx = std::sqrt(dx * dx + z * z) - a;
+    const double qy = std::abs(y - ym) - hh;
+    const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
+    return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
+  } else if constexpr (K == PrimitiveKind::Sphere) {
+    const double dy = y - ym;
+    return std::sqrt(dx * dx + dy * dy + z * z) - a;
+  } else {
+    const double qx = std::abs(dx) - a, qy = std::abs(y - ym) - hh, qz = std::abs(z) - a;
+    const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
+    return std::min(std::max(qx, std::max(qy, qz)), 0.0) + std::sqrt(ox * ox + oy * oy + oz * oz);
+  }
+}
+
+// The range of |t| for t in [lo, hi].
+inline void abs_range(double lo, double hi, double& amin, double& amax) {
+  amin = lo > 0 ? lo : (hi < 0 ? -hi : 0.0);
+  amax = std::max(std::abs(lo), std::abs(hi));
+}
+
+// Exact range of one primitive's distance over the box [x0, x1] x [u0, u1] x [y0, y1] (u = |z|,
+// u0 >= 0): each formula above is nondecreasing in its q components, so the range follows from
+// the q ranges (interval arithmetic without overestimation).
+template <PrimitiveKind K>
+inline void primitive_range(double c, double a, double ym, double hh, const double box[6], double& lo, double& hi) {
+  double ax0, ax1, ay0, ay1;
+  abs_range(box[0] - c, box[1] - c, ax0, ax1);
+  abs_range(box[4] - ym, box[5] - ym, ay0, ay1);
+  const double u0 = box[2], u1 = box[3];
+  const auto g2 = [](double qx, double qy) {
+    const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
+    return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
+  };
+  if constexpr (K == PrimitiveKind::Cylinder) {
+    lo = g2(std::sqrt(ax0 * ax0 + u0 * u0) - a, ay0 - hh);
+    hi = g2(std::sqrt(ax1 * ax1 + u1 * u1) - a, ay1 - hh);
+  } else if constexpr (K == PrimitiveKind::Sphere) {
+    lo = std::sqrt(ax0 * ax0 + ay0 * ay0 + u0 * u0) - a;
+    hi = std::sqrt(ax1 * ax1 + ay1 * ay1 + u1 * u1) - a;
+  } else {
+    const auto g3 = [](double qx, double qy, double qz) {
+      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
+      return std::min(std::max(qx, std::max(qy, qz)), 0.0) + std::sqrt(ox * ox + oy * oy + oz * oz);
+    };
+    lo = g3(ax0 - a, ay0 - hh, u0 - a);
+    hi = g3(ax1 - a, ay1 - hh, u1 - a);
+  }
+}
+
+// sin for the disturbance's plane waves (|x| <= 1e6): x = n 2 pi + r (two-part Cody-Waite
+// reduction, rounding by the 1.5 * 2^52 trick), |r| <= pi, folded into [-pi/2, pi/2] by
+// sin(pi - r) = sin(r), then Taylor to r^19 (truncation < 3e-16 there). Within 1e-15 of
+// std::sin; the SSE2 version below does the same operations, so both give the same bits.
+constexpr double kInv2Pi = 0.15915494309189535, kTwoPiHi = 6.283185307179586, kTwoPiLo = 2.4492935982947064e-16;
+constexpr double kRound = 6755399441055744.0, kPi = 3.141592653589793, kHalfPi = 1.5707963267948966;
+constexpr double kSinTaylor[9] = {-1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800, 1.0 / 6227020800,
+                                  -1.0 / 1307674368000, 1.0 / 355687428096000, -1.0 / 121645100408832000};
+inline double wave_sin(double x) {
+  const double n = (x * kInv2Pi + kRound) - kRound;
+  double r = (x - n * kTwoPiHi) - n * kTwoPiLo;
+  r = r > kHalfPi ? kPi - r : r;
+  r = r < -kHalfPi ? -kPi - r : r;
+  const double r2 = r * r;
+  double p = kSinTaylor[8];
+  for (int i = 7; i >= 0; --i) p = p * r2 + kSinTaylor[i];
+  return r + r * r2 * p;
+}
+#if defined(__SSE2__)
+inline __m128d wave_sin(__m128d x) {
+  const __m128d round = _mm_set1_pd(kRound), hp = _mm_set1_pd(kHalfPi), pi = _mm_set1_pd(kPi);
+  const __m128d n = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(x, _mm_set1_pd(kInv2Pi)), round), round);
+  __m128d r = _mm_sub_pd(_mm_sub_pd(x, _mm_mul_pd(n, _mm_set1_pd(kTwoPiHi))), _mm_mul_pd(n, _mm_set1_pd(kTwoPiLo)));
+  __m128d m = _mm_cmpgt_pd(r, hp);
+  r = _mm_or_pd(_mm_and_pd(m, _mm_sub_pd(pi, r)), _mm_andnot_pd(m, r));
+  m = _mm_cmplt_pd(r, _mm_sub_pd(_mm_setzero_pd(), hp));
+  r = _mm_or_pd(_mm_and_pd(m, _mm_sub_pd(_mm_sub_pd(_mm_setzero_pd(), pi), r)), _mm_andnot_pd(m, r));
+  const __m128d r2 = _mm_mul_pd(r, r);
+  __m128d p = _mm_set1_pd(kSinTaylor[8]);
+  for (int i = 7; i >= 0; --i) p = _mm_add_pd(_mm_mul_pd(p, r2), _mm_set1_pd(kSinTaylor[i]));
+  return _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, r2), p));
+}
+#endif
+
+// Calls f(std::integral_constant<PrimitiveKind, K>) for the runtime kind (hoists the switch out
+// of the hot loops).
+template <class F>
+inline decltype(auto) dispatch_kind(PrimitiveKind kind, F&& f) {
+  switch (kind) {
+    case PrimitiveKind::Sphere: return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Sphere>{});
+    case PrimitiveKind::Box: return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Box>{});
+    case PrimitiveKind::Cylinder: break;
+  }
+  return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Cylinder>{});
 }
 }  // namespace
 
@@ -121,6 +227,120 @@ void Volume::prepare(const std::string& where) {
     const double grad_m = 0.5 * k;  // |grad of 0.5 + 0.5 mean(sin)| <= 0.5 k
     lip_ = 1.0 + asymmetry_.amplitude * (1.0 + asym_s_ * grad_m);
   }
+  build_grid();
+}
+
+void Volume::build_grid() {
+  grid_ = Grid{};
+  const std::size_t n = derived_.size();
+  if (n == 0 || n > 65535) return;  // uint16 candidate indices; beyond that the scan serves
+  // Domain: the bounds with a 15 % margin on each side (queries near the volume: meshing,
+  // tracing, growth, benchmarks), u = |z| from 0. Cubic cells, about kCells of them.
+  constexpr double kCells = 1 << 16;  // measured: finer grids lose more to cache misses than they save
+  constexpr int kTop = 16;  // cells per side of a top block (a power of two): refined by halving
+  const Aabb3d b = bounds();
+  const Eigen::Vector3d size = b.sizes().cwiseMax(1e-9);
+  const double mx = 0.15 * size.x(), my = 0.15 * size.y(), mu = 0.15 * size.z();
+  const double ex = size.x() + 2 * mx, ey = size.y() + 2 * my, eu = std::max(std::abs(b.min().z()), b.max().z()) + mu;
+  const double h = std::cbrt(ex * ey * eu / kCells);
+  if (!(h > 0) || !std::isfinite(h)) return;
+  Grid g;
+  g.x0 = b.min().x() - mx;
+  g.u0 = 0;
+  g.y0 = b.min().y() - my;
+  g.inv = 1.0 / h;
+  g.nx = std::clamp(static_cast<int>(std::ceil(ex * g.inv)), 1, 4096);
+  g.nu = std::clamp(static_cast<int>(std::ceil(eu * g.inv)), 1, 4096);
+  g.ny = std::clamp(static_cast<int>(std::ceil(ey * g.inv)), 1, 4096);
+  const std::size_t cells = static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.nu) * static_cast<std::size_t>(g.ny);
+  if (cells > (std::size_t{1} << 23)) return;
+  const int bx = (g.nx + kTop - 1) / kTop, bu = (g.nu + kTop - 1) / kTop, by = (g.ny + kTop - 1) / kTop;
+  const std::size_t blocks = static_cast<std::size_t>(bx) * static_cast<std::size_t>(bu) * static_cast<std::size_t>(by);
+  // Slack for rounding: boxes are widened by eps, and a primitive is dropped only when its lower
+  // bound exceeds the threshold by more than eps, so computed values cannot cross it.
+  const double eps = 1e-9 * (1.0 + std::max({ex, ey, eu}));
+  const double k = blend_;
+  const auto cell_index = [&](int x, int u, int y) {
+    return (static_cast<std::size_t>(y) * static_cast<std::size_t>(g.nu) + static_cast<std::size_t>(u)) * static_cast<std::size_t>(g.nx) +
+           static_cast<std::size_t>(x);
+  };
+  // Keeps the members of `from` whose range over the cells [x0, x1) x [u0, u1) x [y0, y1) can
+  // reach min(second smallest upper bound, smallest upper bound + k): elsewhere they are
+  // neither of the two nearest nor within k of the nearest, so the smooth minimum cannot see
+  // them (the threshold from a superset's bounds is only larger: still exact).
+  const auto select = [&](const std::vector<std::uint16_t>& from, int x0, int x1, int u0, int u1, int y0, int y1,
+                          std::vector<double>& lo, std::vector<std::uint16_t>& to) {
+    const double box[6] = {g.x0 + x0 * h - eps, g.x0 + x1 * h + eps, std::max(0.0, g.u0 + u0 * h - eps),
+                           g.u0 + u1 * h + eps, g.y0 + y0 * h - eps, g.y0 + y1 * h + eps};
+    lo.resize(from.size());
+    double t1 = kInf, t2 = kInf;
+    dispatch_kind(kind_, [&](auto kt) {
+      for (std::size_t j = 0; j < from.size(); ++j) {
+        const Derived& q = derived_[from[j]];
+        double hi;
+        primitive_range<decltype(kt)::value>(q.c, q.a, q.ym, q.hh, box, lo[j], hi);
+        t2 = std::min(t2, std::max(t1, hi));
+        t1 = std::min(t1, hi);
+      }
+    });
+    const double t = std::min(t2, t1 + k) + eps;
+    to.clear();
+    for (std::size_t j = 0; j < from.size(); ++j)
+      if (lo[j] <= t) to.push_back(from[j]);
+  };
+  std::vector<std::uint16_t> all(n);
+  for (std::size_t i = 0; i < n; ++i) all[i] = static_cast<std::uint16_t>(i);
+  // Per top block (in parallel; each cell is written by exactly one task): halve the box down
+  // to single cells, each level filtering its parent's list. A cell keeps the index range
+  // spanned by its list (a superset, evaluated with contiguous SIMD loads; still exact).
+  g.range.assign(cells, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks), [&](const auto& r) {
+    // One list per level of the recursion (kTop = 16: 5 levels), owned by this task.
+    std::vector<std::vector<std::uint16_t>> level(8);
+    std::vector<double> lo;
+    for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
+      const int ix = static_cast<int>(bi % static_cast<std::size_t>(bx));
+      const int iu = static_cast<int>((bi / static_cast<std::size_t>(bx)) % static_cast<std::size_t>(bu));
+      const int iy = static_cast<int>(bi / (static_cast<std::size_t>(bx) * static_cast<std::size_t>(bu)));
+      const auto refine = [&](auto&& self, const std::vector<std::uint16_t>& parent, std::size_t depth, int x0, int u0, int y0,
+                              int side) -> void {
+        const int x1 = std::min(g.nx, x0 + side), u1 = std::min(g.nu, u0 + side), y1 = std::min(g.ny, y0 + side);
+        if (x0 >= x1 || u0 >= u1 || y0 >= y1) return;
+        if (depth >= level.size()) throw InternalError("volume", "candidate grid: recursion too deep");
+        auto& mine = level[depth];
+        select(parent, x0, x1, u0, u1, y0, y1, lo, mine);
+        if (side == 1) {
+          std::uint32_t first = 0, last = 0;
+          if (!mine.empty()) {
+            const auto [mn, mx2] = std::minmax_element(mine.begin(), mine.end());
+            first = *mn;
+            last = static_cast<std::uint32_t>(*mx2) + 1;
+          }
+          g.range[cell_index(x0, u0, y0)] = first | (last << 16);
+          return;
+        }
+        const int s = side / 2;
+        for (int dy = 0; dy < 2; ++dy)
+          for (int du = 0; du < 2; ++du)
+            for (int dx = 0; dx < 2; ++dx) self(self, mine, depth + 1, x0 + dx * s, u0 + du * s, y0 + dy * s, s);
+      };
+      refine(refine, all, 0, ix * kTop, iu * kTop, iy * kTop, kTop);
+    }
+  });
+  std::size_t sum = 0;
+  for (const std::uint32_t rg : g.range) sum += (rg >> 16) - (rg & 0xffffu);
+  g.mean = static_cast<double>(sum) / static_cast<double>(cells);
+  g.c.resize(n);
+  g.a.resize(n);
+  g.ym.resize(n);
+  g.hh.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    g.c[i] = derived_[i].c;
+    g.a[i] = derived_[i].a;
+    g.ym[i] = derived_[i].ym;
+    g.hh[i] = derived_[i].hh;
+  }
+  grid_ = std::move(g);
 }
 
 std::vector<std::array<double, 4>> Volume::waves() const {
@@ -131,29 +351,10 @@ std::vector<std::array<double, 4>> Volume::waves() const {
 
 double Volume::primitive_distance(std::size_t i, double x, double y, double z) const {
   const Derived& d = derived_[i];
-  const double dx = x - d.c;
-  switch (kind_) {
-    case PrimitiveKind::Cylinder: {
-      // Capped cylinder, exact (Quilez, sdCappedCylinder).
-      const double qx = std::sqrt(dx * dx + z * z) - d.a;
-      const double qy = std::abs(y - d.ym) - d.hh;
-      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
-      return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
-    }
-    case PrimitiveKind::Sphere: {
-      const double dy = y - d.ym;
-      return std::sqrt(dx * dx + dy * dy + z * z) - d.a;
-    }
-    case PrimitiveKind::Box: {
-      const double qx = std::abs(dx) - d.a, qy = std::abs(y - d.ym) - d.hh, qz = std::abs(z) - d.a;
-      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
-      return std::min(std::max(qx, std::max(qy, qz)), 0.0) + std::sqrt(ox * ox + oy * oy + oz * oz);
-    }
-  }
-  return kInf;
+  return dispatch_kind(kind_, [&](auto k) { return primitive_sdf<decltype(k)::value>(d.c, d.a, d.ym, d.hh, x, y, z); });
 }
 
-double Volume::raw_distance(double x, double y, double z) const {
+double Volume::scan_distance(double x, double y, double z) const {
   // The nearest primitive and, if it is within the blend radius k of it, the second nearest:
   // smin(d1, d2) = d1 when d2 >= d1 + k, so primitives whose lower bound (from their bounding
   // cylinder around the axis) reaches min(d2, d1 + k) cannot change the result. Primitives are
@@ -196,13 +397,106 @@ double Volume::raw_distance(double x, double y, double z) const {
   return d2 == kInf ? d1 : smin(d1, d2, blend_);
 }
 
-double Volume::distance(const Eigen::Vector3d& p) const {
-  const double f = raw_distance(p.x(), p.y(), p.z());
+double Volume::raw_distance(double x, double y, double z) const {
+  const Grid& g = grid_;
+  const double u = std::abs(z);
+  const double fx = (x - g.x0) * g.inv, fu = (u - g.u0) * g.inv, fy = (y - g.y0) * g.inv;
+  // Outside the grid, or NaN (every comparison false): the scan.
+  if (!(fx >= 0 && fx < g.nx && fu >= 0 && fu < g.nu && fy >= 0 && fy < g.ny)) return scan_distance(x, y, z);
+  const std::uint32_t rg = g.range[(static_cast<std::size_t>(fy) * static_cast<std::size_t>(g.nu) + static_cast<std::size_t>(fu)) *
+                                       static_cast<std::size_t>(g.nx) + static_cast<std::size_t>(fx)];
+  std::size_t i = rg & 0xffffu;
+  const std::size_t last = rg >> 16;
+  double d1 = kInf, d2 = kInf;
+  // The two smallest values (the scan's d1, d2); branch-free.
+  const auto take = [](double v, double& s1, double& s2) {
+    s2 = std::min(s2, std::max(s1, v));
+    s1 = std::min(s1, v);
+  };
+  if (kind_ == PrimitiveKind::Cylinder) {
+    // Cylinders are ranked by a key that needs one square root, not two: outside (max(qx, qy) >
+    // 0) the squared distance ox^2 + oy^2, inside the (negative) distance max(qx, qy); the key is
+    // monotone in the distance, and the distance of the two smallest keys is recovered with the
+    // same operations as primitive_sdf (min(max, 0) is 0 outside, sqrt(0) is 0 inside).
+    double k1 = kInf, k2 = kInf;
+    const double z2 = z * z;
+#if defined(__SSE2__)
+    if (i + 2 <= last) {
+      const __m128d X = _mm_set1_pd(x), Z2 = _mm_set1_pd(z2), Y = _mm_set1_pd(y), zero = _mm_setzero_pd();
+      const __m128d no_sign = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+      __m128d v1 = _mm_set1_pd(kInf), v2 = v1;
+      for (; i + 2 <= last; i += 2) {
+        const __m128d dx = _mm_sub_pd(X, _mm_loadu_pd(g.c.data() + i));
+        const __m128d qx = _mm_sub_pd(_mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(dx, dx), Z2)), _mm_loadu_pd(g.a.data() + i));
+        const __m128d qy = _mm_sub_pd(_mm_and_pd(_mm_sub_pd(Y, _mm_loadu_pd(g.ym.data() + i)), no_sign), _mm_loadu_pd(g.hh.data() + i));
+        const __m128d ox = _mm_max_pd(qx, zero), oy = _mm_max_pd(qy, zero), mq = _mm_max_pd(qx, qy);
+        const __m128d out = _mm_add_pd(_mm_mul_pd(ox, ox), _mm_mul_pd(oy, oy));
+        const __m128d outside = _mm_cmpgt_pd(mq, zero);
+        const __m128d key = _mm_or_pd(_mm_and_pd(outside, out), _mm_andnot_pd(outside, mq));
+        v2 = _mm_min_pd(v2, _mm_max_pd(v1, key));
+        v1 = _mm_min_pd(v1, key);
+      }
+      double a1[2], a2[2];
+      _mm_storeu_pd(a1, v1);
+      _mm_storeu_pd(a2, v2);
+      k1 = std::min(a1[0], a1[1]);
+      k2 = std::min(std::max(a1[0], a1[1]), std::min(a2[0], a2[1]));
+    }
+#endif
+    for (; i < last; ++i) {
+      const double dx = x - g.c[i];
+      const double qx = std::sqrt(dx * dx + z2) - g.a[i];
+      const double qy = std::abs(y - g.ym[i]) - g.hh[i];
+      const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), mq = std::max(qx, qy);
+      take(mq > 0 ? ox * ox + oy * oy : mq, k1, k2);
+    }
+    const auto distance_of = [](double key) { return key > 0 ? std::sqrt(key) : std::min(key, 0.0) + 0.0; };
+    d1 = distance_of(k1);
+    d2 = distance_of(k2);
+  } else {
+    dispatch_kind(kind_, [&](auto k) {
+      for (; i < last; ++i) take(primitive_sdf<decltype(k)::value>(g.c[i], g.a[i], g.ym[i], g.hh[i], x, y, z), d1, d2);
+    });
+  }
+  return d2 == kInf ? d1 : smin(d1, d2, blend_);
+}
+
+double Volume::distance(const Eigen::Vector3d& p) const { return disturbed(p, raw_distance(p.x(), p.y(), p.z())); }
+
+double Volume::distance_reference(const Eigen::Vector3d& p) const {
+  return disturbed(p, scan_distance(p.x(), p.y(), p.z()));
+}
+
+void Volume::distance(const Eigen::Vector3d* points, double* out, std::size_t n) const {
+  for (std::size_t i = 0; i < n; ++i) out[i] = distance(points[i]);
+}
+
+double Volume::disturbed(const Eigen::Vector3d& p, double f) const {
   if (waves_.empty()) return f;
+  const double zc = std::min(std::abs(p.z()), asym_s_);
+  if (zc == 0) return f / lip_;  // P = 0 on the z = 0 plane (the front projection)
+  // The plane waves' phases, then their sines two at a time.
+  constexpr std::size_t kMaxWaves = 4;  // prepare() makes exactly 4
+  double arg[kMaxWaves], sn[kMaxWaves];
+  const std::size_t nw = std::min(waves_.size(), kMaxWaves);
+  bool small = true;
+  for (std::size_t i = 0; i < nw; ++i) {
+    const Wave& w = waves_[i];
+    arg[i] = w.kx * p.x() + w.ky * p.y() + w.kz * p.z() + w.phase;
+    small = small && std::abs(arg[i]) <= 1e6;
+  }
+  std::size_t i = 0;
+  if (!small) {
+    for (; i < nw; ++i) sn[i] = std::sin(arg[i]);  // far away (beyond the reduction's range)
+  }
+#if defined(__SSE2__)
+  for (; i + 2 <= nw; i += 2) _mm_storeu_pd(sn + i, wave_sin(_mm_loadu_pd(arg + i)));
+#endif
+  for (; i < nw; ++i) sn[i] = wave_sin(arg[i]);
   double m = 0;
-  for (const auto& w : waves_) m += std::sin(w.kx * p.x() + w.ky * p.y() + w.kz * p.z() + w.phase);
-  m = 0.5 + 0.5 * m / static_cast<double>(waves_.size());
-  const double P = asymmetry_.amplitude * std::min(std::abs(p.z()), asym_s_) * m;
+  for (std::size_t j = 0; j < nw; ++j) m += sn[j];
+  m = 0.5 + 0.5 * m / static_cast<double>(nw);
+  const double P = asymmetry_.amplitude * zc * m;
   return (f + P) / lip_;
 }
 

@@ -17,6 +17,7 @@
 // volume away from the z = 0 plane to break the rotational symmetry without changing the front
 // silhouette. The result is a distance bound: |f(a) - f(b)| <= |a - b|.
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -61,10 +62,16 @@ class Volume {
   Volume(std::vector<VolumePrimitive> primitives, PrimitiveKind kind, double blend, Asymmetry asymmetry,
          const std::string& where = "volume");
 
-  // Signed distance bound at p (metres, volume frame).
+  // Signed distance bound at p (metres, volume frame). Uses the candidate grid (see below)
+  // inside its domain; gives the same value as distance_reference (bit for bit, checked by tests).
   double distance(const Eigen::Vector3d& p) const;
   // Batch evaluation, parallel (TBB), deterministic. `out` is resized.
   void distance(const std::vector<Eigen::Vector3d>& points, std::vector<double>& out) const;
+  // Serial batch: out[i] = distance(points[i]) for i < n (for callers that run their own tasks).
+  void distance(const Eigen::Vector3d* points, double* out, std::size_t n) const;
+  // The same field without the candidate grid: the scan over the height-ordered stack. For tests
+  // and benchmarks; distance() must agree with it.
+  double distance_reference(const Eigen::Vector3d& p) const;
   // Central-difference gradient (unit length where the SDF is smooth).
   Eigen::Vector3d gradient(const Eigen::Vector3d& p, double h = 1e-4) const;
   // A lower bound of distance(p) from the bounding cylinder alone (cheap; for ray clipping).
@@ -81,6 +88,9 @@ class Volume {
   // The disturbance's plane waves (kx, ky, kz, phase) and the |z| cap, for the shader export.
   std::vector<std::array<double, 4>> waves() const;
   double asymmetry_reach() const noexcept { return asym_s_; }
+  // Candidate grid statistics (cells, mean candidates per cell), for benchmarks and tests.
+  std::size_t grid_cells() const noexcept { return grid_.range.size(); }
+  double grid_mean_candidates() const noexcept { return grid_.mean; }
 
   // Root, axis and marker in the volume frame; the root is the origin.
   Eigen::Vector3d root() const { return Eigen::Vector3d::Zero(); }
@@ -102,7 +112,10 @@ class Volume {
 
  private:
   void prepare(const std::string& where);
-  double raw_distance(double x, double y, double z) const;
+  void build_grid();
+  double scan_distance(double x, double y, double z) const;  // the height-ordered scan
+  double raw_distance(double x, double y, double z) const;    // grid, else scan
+  double disturbed(const Eigen::Vector3d& p, double raw) const;
   double primitive_distance(std::size_t i, double x, double y, double z) const;
 
   std::vector<VolumePrimitive> primitives_;
@@ -129,6 +142,19 @@ class Volume {
   };
   std::vector<Wave> waves_;
   double asym_s_ = 0;
+  // Candidate grid over (x, |z|, y) around the bounds (the raw field is symmetric in z): per cell
+  // the primitives whose distance range over the cell (exact interval bounds) can make them the
+  // nearest or the second nearest within the blend radius somewhere in it; the others cannot
+  // change the smooth minimum there. Immutable after prepare().
+  struct Grid {
+    double x0 = 0, u0 = 0, y0 = 0;    // domain origin (u = |z|)
+    double inv = 0;                   // 1 / cell size
+    int nx = 0, nu = 0, ny = 0;
+    std::vector<std::uint32_t> range;  // per cell (index (iy * nu + iu) * nx + ix): first | last << 16
+    std::vector<double> c, a, ym, hh;  // the primitives as structure of arrays (SIMD loads)
+    double mean = 0;                   // mean candidates per cell
+  };
+  Grid grid_;
 };
 
 void save_volume(const std::string& path, const Volume& volume);
