@@ -24,7 +24,7 @@ std::vector<VolumePrimitive> crown_stack(int n, double h, std::uint64_t seed) {
     const double step = h * rng.uniform(0.3, 1.7);
     double l = 0.2 + 3.0 * crown * rng.uniform(0.6, 1.4), r = 0.2 + 2.0 * crown * rng.uniform(0.6, 1.4);
     if (i % 17 == 5) l = 0;
-    if (i % 23 == 7) r = 0;
+    if (i % 23 == 7 && l > 0) r = 0;
     p.push_back({y, y + step, l, r});
     y += step;
   }
