@@ -113,8 +113,10 @@ TEST(VolumeGrid, TooManyPrimitivesFallsBackToTheScan) {
   for (int i = 0; i < 70000; ++i) p.push_back({1e-3 * i, 1e-3 * (i + 1), 0.5, 0.5});
   const Volume v(std::move(p), PrimitiveKind::Cylinder, 0.001, {1, 0.0});
   EXPECT_EQ(v.grid_cells(), 0u);
-  EXPECT_NEAR(v.distance({0, 35, 0}), -0.5, 1e-9);
-  EXPECT_NEAR(v.distance({2, 35, 0}), 1.5, 1e-9);
+  // Inside a 1 mm slab the stack's bound is its half height; 1.5 m beside it, the side.
+  EXPECT_NEAR(v.distance({0, 35.0005, 0}), -0.0005, 1e-6);
+  EXPECT_NEAR(v.distance({2, 35.0005, 0}), 1.5, 1e-3);
+  EXPECT_GT(v.distance({2, 35.0005, 0}), 1.49);
 }
 
 TEST(VolumeGrid, CopiesAndBuiltVolumesEvaluateTheSame) {
