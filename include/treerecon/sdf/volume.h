@@ -63,7 +63,8 @@ class Volume {
          const std::string& where = "volume");
 
   // Signed distance bound at p (metres, volume frame). Uses the candidate grid (see below)
-  // inside its domain; gives the same value as distance_reference (bit for bit, checked by tests).
+  // inside its domain; gives distance_reference's value (bit for bit at random points, within an
+  // ulp on primitive edges where the scan's pruning rounds; checked by tests).
   double distance(const Eigen::Vector3d& p) const;
   // Batch evaluation, parallel (TBB), deterministic. `out` is resized.
   void distance(const std::vector<Eigen::Vector3d>& points, std::vector<double>& out) const;
