@@ -81,9 +81,10 @@ void BM_VolumeBuild(benchmark::State& state) {
 }
 BENCHMARK(BM_VolumeBuild)->UseRealTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
+// Arg 0: shading on; arg 1: disturbance amplitude x 100 (the CLI's default volume has none).
 void BM_SphereTrace(benchmark::State& state) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 2);
-  const Volume v = hundred_cylinders();
+  const Volume v = hundred_cylinders(static_cast<double>(state.range(1)) / 100.0);
   RenderOptions ro;
   ro.width = ro.height = 512;
   ro.shade = state.range(0) != 0;
@@ -98,11 +99,16 @@ void BM_SphereTrace(benchmark::State& state) {
   set_rates(state, "rays", static_cast<double>(rays), static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
   state.counters["steps_per_ray"] = static_cast<double>(steps) / static_cast<double>(rays);
 }
-BENCHMARK(BM_SphereTrace)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SphereTrace)
+    ->ArgNames({"shade", "asym_pct"})
+    ->Args({0, 0})->Args({1, 0})->Args({0, 10})->Args({1, 10})
+    ->UseRealTime()->Unit(benchmark::kMillisecond);
 
-// A shared photo resized to 1024 x 1024, through the whole pipeline to a saved VOLUME.json.
+// Each shared photo resized to 1024 x 1024, through the whole pipeline to a saved VOLUME.json.
+const char* const kPhotos[] = {"oak_field_0.jpg", "oak_sky_1.jpg", "tree_sunset_3.jpg", "tree_hill_5.jpg", "snow_tree.jpg"};
 void BM_PhotoToVolume(benchmark::State& state) {
-  const std::string src = std::string(TREERECON_SHARED_DATA) + "/photos/oak_field_0.jpg";
+  const std::string src = std::string(TREERECON_SHARED_DATA) + "/photos/" + kPhotos[state.range(0)];
+  state.SetLabel(kPhotos[state.range(0)]);
   if (!std::filesystem::exists(src)) {
     state.SkipWithError("shared photo absent");
     return;
@@ -119,6 +125,6 @@ void BM_PhotoToVolume(benchmark::State& state) {
     save_volume(out, v);
   }
 }
-BENCHMARK(BM_PhotoToVolume)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PhotoToVolume)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

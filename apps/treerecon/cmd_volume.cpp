@@ -17,29 +17,12 @@
 namespace treerecon::cli {
 namespace {
 
-// The best front IoU any stack along a vertical axis can reach: the mask against its rows
-// filled from the leftmost to the rightmost pixel (gaps between branches cannot be modelled).
-double row_hull_iou(const Mask& m) {
-  std::size_t inter = 0, uni = 0;
-  for (int y = 0; y < m.height; ++y) {
-    int lo = -1, hi = -1;
-    for (int x = 0; x < m.width; ++x)
-      if (m.at(x, y)) {
-        if (lo < 0) lo = x;
-        hi = x;
-      }
-    if (lo < 0) continue;
-    for (int x = lo; x <= hi; ++x) inter += m.at(x, y) ? 1 : 0;
-    uni += static_cast<std::size_t>(hi - lo + 1);
-  }
-  return uni ? static_cast<double>(inter) / static_cast<double>(uni) : 1.0;
-}
-
 struct VolumeArgs {
   std::string input, output, mask_out, preview, glsl, mesh;
   double height = 10.0;
   std::string primitive = "cylinder";
   std::string step = "radius";
+  std::string edges = "fit";
   double blend = -1;
   std::uint64_t seed = 1;
   double asymmetry = 0.0;
@@ -85,6 +68,10 @@ const bool registered = register_command(
           ->default_val(10.0);
       sub.add_option("--primitive", a->primitive, "cylinder, sphere or box")->default_val("cylinder");
       sub.add_option("--step", a->step, "'radius' (the smaller radius) or a fixed step in pixels")->default_val("radius");
+      sub.add_option("--edges", a->edges,
+                     "Row radii reach: 'fit' (the edges that maximise the front IoU) or 'outer' (the outermost pixels)")
+          ->check(CLI::IsMember({"fit", "outer"}))
+          ->default_val("fit");
       sub.add_option("--blend", a->blend, "Smooth-minimum radius k in metres (default: the median step height)");
       sub.add_option("--seed", a->seed, "Seed of the asymmetry disturbance")->default_val(1);
       sub.add_option("--asymmetry", a->asymmetry, "Amplitude of the disturbance of the rotational symmetry, 0 to 0.5")
@@ -115,7 +102,9 @@ const bool registered = register_command(
         vo.step_px = step;
         vo.blend_m = a->blend;
         vo.asymmetry = {a->seed, a->asymmetry};
-        Volume v = build_volume(mr.mask, vo, a->input, &ctx.report);
+        vo.edges = a->edges == "outer" ? EdgeRule::Outer : EdgeRule::Fit;
+        SilhouetteAnalysis sa;
+        Volume v = build_volume(mr.mask, vo, a->input, &ctx.report, &sa);
         v.source.path = std::filesystem::path(a->input).filename().string();
         v.source.mode = mr.mode;
         if (!v.silhouette_complete)
@@ -159,7 +148,8 @@ const bool registered = register_command(
         ctx.report.set("mask/components", mr.components);
         ctx.report.set("silhouette_complete", v.silhouette_complete);
         ctx.report.set("iou_front", iou);
-        ctx.report.set("iou_row_hull", row_hull_iou(mr.mask));
+        ctx.report.set("iou_rows", sa.iou_rows);  // the bound for this axis and edge rule
+        ctx.report.set("iou_row_hull", analyse_silhouette(mr.mask, a->input, EdgeRule::Outer).iou_rows);
         ctx.report.set("primitives", v.primitives().size());
         ctx.report.set("height_m", v.height());
         ctx.report.set("trunk_radius_m", v.trunk_radius());

@@ -89,20 +89,21 @@ inline void primitive_range(double c, double a, double ym, double hh, const doub
 
 // sin for the disturbance's plane waves (|x| <= 1e6): x = n 2 pi + r (two-part Cody-Waite
 // reduction, rounding by the 1.5 * 2^52 trick), |r| <= pi, folded into [-pi/2, pi/2] by
-// sin(pi - r) = sin(r), then Taylor to r^19 (truncation < 3e-16 there). Within 1e-15 of
-// std::sin; the SSE2 version below does the same operations, so both give the same bits.
+// sin(pi - r) = sin(r), then Taylor to r^13 (truncation (pi/2)^15 / 15! < 7e-10: the
+// disturbance is a shape, and the degree-19 series cost 25 % more per evaluation). The SSE2
+// version below does the same operations, so both give the same bits.
 constexpr double kInv2Pi = 0.15915494309189535, kTwoPiHi = 6.283185307179586, kTwoPiLo = 2.4492935982947064e-16;
 constexpr double kRound = 6755399441055744.0, kPi = 3.141592653589793, kHalfPi = 1.5707963267948966;
-constexpr double kSinTaylor[9] = {-1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800, 1.0 / 6227020800,
-                                  -1.0 / 1307674368000, 1.0 / 355687428096000, -1.0 / 121645100408832000};
+constexpr int kSinTerms = 6;
+constexpr double kSinTaylor[kSinTerms] = {-1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800, 1.0 / 6227020800};
 inline double wave_sin(double x) {
   const double n = (x * kInv2Pi + kRound) - kRound;
   double r = (x - n * kTwoPiHi) - n * kTwoPiLo;
   r = r > kHalfPi ? kPi - r : r;
   r = r < -kHalfPi ? -kPi - r : r;
   const double r2 = r * r;
-  double p = kSinTaylor[8];
-  for (int i = 7; i >= 0; --i) p = p * r2 + kSinTaylor[i];
+  double p = kSinTaylor[kSinTerms - 1];
+  for (int i = kSinTerms - 2; i >= 0; --i) p = p * r2 + kSinTaylor[i];
   return r + r * r2 * p;
 }
 #if defined(__SSE2__)
@@ -115,8 +116,8 @@ inline __m128d wave_sin(__m128d x) {
   m = _mm_cmplt_pd(r, _mm_sub_pd(_mm_setzero_pd(), hp));
   r = _mm_or_pd(_mm_and_pd(m, _mm_sub_pd(_mm_sub_pd(_mm_setzero_pd(), pi), r)), _mm_andnot_pd(m, r));
   const __m128d r2 = _mm_mul_pd(r, r);
-  __m128d p = _mm_set1_pd(kSinTaylor[8]);
-  for (int i = 7; i >= 0; --i) p = _mm_add_pd(_mm_mul_pd(p, r2), _mm_set1_pd(kSinTaylor[i]));
+  __m128d p = _mm_set1_pd(kSinTaylor[kSinTerms - 1]);
+  for (int i = kSinTerms - 2; i >= 0; --i) p = _mm_add_pd(_mm_mul_pd(p, r2), _mm_set1_pd(kSinTaylor[i]));
   return _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, r2), p));
 }
 #endif

@@ -20,7 +20,7 @@ double median(std::vector<double> v) {
 }
 }  // namespace
 
-SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source) {
+SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source, EdgeRule edges) {
   SilhouetteAnalysis a;
   const int W = mask.width, H = mask.height;
   std::vector<int> lo(static_cast<std::size_t>(H), -1), hi(static_cast<std::size_t>(H), -1), cnt(static_cast<std::size_t>(H), 0);
@@ -107,12 +107,70 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
     }
   }
 
-  // Radii per row: axis to the outermost silhouette edge on each side.
+  // Radii per row. Each row becomes one interval [axis - l, axis + r]. Outer: l, r reach the
+  // outermost mask pixels. Fit: the intervals maximise the front IoU sum(inter) / sum(union)
+  // over all rows, by Dinkelbach's iteration (1967): for the current ratio lambda, each side of
+  // each row independently maximises sum(w) over its pixels, w = 1 on the mask and -lambda off
+  // it (one prefix scan); lambda becomes the new ratio, until it stops rising. The axis pixel is
+  // split at the axis; its two parts always count.
+  const double ax = a.axis_x;
+  const int ap = std::clamp(static_cast<int>(std::floor(ax)), 0, W - 1);
+  std::vector<int> left_x(static_cast<std::size_t>(H), 0), right_x(static_cast<std::size_t>(H), 0);  // chosen first / one-past-last pixel
+  long long total = 0;
+  for (int y = a.top; y <= a.bottom; ++y) total += cnt[static_cast<std::size_t>(y)];
+  const auto ratio = [&] {
+    long long inter = 0, sky = 0;
+    for (int y = a.top; y <= a.bottom; ++y) {
+      const std::size_t yi = static_cast<std::size_t>(y);
+      if (right_x[yi] <= left_x[yi]) continue;
+      for (int x = left_x[yi]; x < right_x[yi]; ++x) (mask.at(x, y) ? inter : sky) += 1;
+    }
+    return static_cast<double>(inter) / static_cast<double>(total + sky);
+  };
   for (int y = a.top; y <= a.bottom; ++y) {
-    const double l = a.axis_x - lo[static_cast<std::size_t>(y)];
-    const double r = hi[static_cast<std::size_t>(y)] + 1 - a.axis_x;
-    a.left_px.push_back(std::max(0.0, l));
-    a.right_px.push_back(std::max(0.0, r));
+    const std::size_t yi = static_cast<std::size_t>(y);
+    if (cnt[yi] == 0) continue;  // an empty row: an empty interval
+    left_x[yi] = std::min(lo[yi], ap);
+    right_x[yi] = std::max(hi[yi] + 1, ap + 1);
+  }
+  double lambda = ratio();
+  if (edges == EdgeRule::Fit) {
+    for (int it = 0; it < 50; ++it) {
+      std::vector<int> nl(left_x), nr(right_x);
+      for (int y = a.top; y <= a.bottom; ++y) {
+        const std::size_t yi = static_cast<std::size_t>(y);
+        if (cnt[yi] == 0) continue;
+        double s = 0, best = 0;
+        int arg = ap;
+        for (int x = ap - 1; x >= std::min(lo[yi], ap); --x) {
+          s += mask.at(x, y) ? 1.0 : -lambda;
+          if (s > best) best = s, arg = x;
+        }
+        nl[yi] = arg;
+        s = 0, best = 0;
+        arg = ap + 1;
+        for (int x = ap + 1; x <= hi[yi]; ++x) {
+          s += mask.at(x, y) ? 1.0 : -lambda;
+          if (s > best) best = s, arg = x + 1;
+        }
+        nr[yi] = arg;
+      }
+      std::swap(nl, left_x);
+      std::swap(nr, right_x);
+      const double next = ratio();
+      if (next <= lambda + 1e-12) {
+        if (next < lambda) std::swap(nl, left_x), std::swap(nr, right_x);  // keep the better one
+        break;
+      }
+      lambda = next;
+    }
+  }
+  a.iou_rows = ratio();
+  for (int y = a.top; y <= a.bottom; ++y) {
+    const std::size_t yi = static_cast<std::size_t>(y);
+    const bool empty_row = cnt[yi] == 0;
+    a.left_px.push_back(empty_row ? 0.0 : std::max(0.0, ax - left_x[yi]));
+    a.right_px.push_back(empty_row ? 0.0 : std::max(0.0, right_x[yi] - ax));
   }
   if (a.top == 0) a.cut_sides.push_back("top");
   if (a.bottom == H - 1) a.cut_sides.push_back("bottom");
@@ -132,7 +190,7 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
   if (!(options.height_m > 0) || !std::isfinite(options.height_m)) throw InputError(source, "--height must be > 0");
   std::optional<Report::Stage> st;
   if (report) st.emplace(*report, "axis");
-  SilhouetteAnalysis a = analyse_silhouette(mask, source);
+  SilhouetteAnalysis a = analyse_silhouette(mask, source, options.edges);
   st.reset();
   if (report) st.emplace(*report, "stack");
   const int hs = a.bottom - a.top + 1;

@@ -70,6 +70,39 @@ TEST(Mask, DrawnRadiiRecoveredWithinAPixel) {
   }
 }
 
+// Rows with sky between the crown and an outlying run: the fitted edge keeps a run only when it
+// adds more tree than the gap costs; the outer edge always reaches it.
+TEST(Mask, FittedEdgesDropThinOutlyingRunsAndKeepWideOnes) {
+  Mask m(220, 230);
+  const auto fill = [&](int x0, int x1, int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) m.set(x, y, true);
+  };
+  fill(95, 105, 150, 200);   // trunk, axis x = 100
+  fill(60, 125, 60, 150);    // crown
+  fill(170, 175, 100, 120);  // a thin run 45 px beyond the crown: dropped
+  fill(135, 185, 120, 140);  // a wide run 10 px beyond: kept
+  const SilhouetteAnalysis outer = analyse_silhouette(m, "drawn", EdgeRule::Outer);
+  const SilhouetteAnalysis fit = analyse_silhouette(m, "drawn", EdgeRule::Fit);
+  ASSERT_NEAR(fit.axis_x, 100.0, 0.5);
+  const auto row = [&](int y) { return static_cast<std::size_t>(y - fit.top); };
+  EXPECT_NEAR(outer.right_px[row(110)], 75.0, 1.0);
+  EXPECT_NEAR(fit.right_px[row(110)], 25.0, 1.0);
+  EXPECT_NEAR(outer.right_px[row(130)], 85.0, 1.0);
+  EXPECT_NEAR(fit.right_px[row(130)], 85.0, 1.0);
+  EXPECT_NEAR(fit.left_px[row(110)], 40.0, 1.0);  // solid rows are unchanged
+  EXPECT_NEAR(fit.right_px[row(80)], 25.0, 1.0);
+  // The row IoU: 20 rows x 45 sky pixels leave the outer intervals; 20 x 10 remain.
+  const double tree = 10 * 50 + 65 * 90 + 5 * 20 + 50 * 20;
+  EXPECT_NEAR(outer.iou_rows, tree / (tree + 20 * 45 + 20 * 10), 0.01);
+  EXPECT_NEAR(fit.iou_rows, (tree - 100) / (tree + 20 * 10), 0.01);
+  VolumeOptions vo;
+  const Volume vf = build_volume(m, vo, "drawn");
+  vo.edges = EdgeRule::Outer;
+  const Volume vout = build_volume(m, vo, "drawn");
+  EXPECT_GT(mask_iou(front_projection(vf), m), mask_iou(front_projection(vout), m) + 0.05);
+}
+
 TEST(Mask, TiltedTrunkAxisThroughTheRoot) {
   cv::Mat m(200, 200, CV_8U, cv::Scalar(0));
   // A trunk leaning right from x = 60 at the ground, crown centred at x = 110.

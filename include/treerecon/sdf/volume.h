@@ -163,8 +163,16 @@ Volume load_volume(const std::string& path);
 
 // --- Building from a silhouette ---
 
+// Which silhouette edge a row's radius reaches on each side of the axis.
+enum class EdgeRule {
+  Outer,  // the outermost mask pixel (the row's hull: sky between branches is filled)
+  Fit,    // the edge that maximises the front IoU over all rows (an outlying run is kept only if
+          // it adds more tree than the sky gap it brings; see analyse_silhouette)
+};
+
 struct VolumeOptions {
   double height_m = 10.0;
+  EdgeRule edges = EdgeRule::Fit;
   PrimitiveKind kind = PrimitiveKind::Cylinder;
   double step_px = 0;         // 0 = "radius": the smaller radius (split where the edge moves)
   double blend_m = -1;        // < 0: automatic, the median step height
@@ -180,10 +188,11 @@ struct SilhouetteAnalysis {
   int marker_row = 0;               // top of the root
   bool complete = true;
   std::vector<std::string> cut_sides;
-  std::vector<double> left_px, right_px;  // per row top..bottom: axis to outermost edge
+  std::vector<double> left_px, right_px;  // per row top..bottom: axis to the chosen edge
+  double iou_rows = 0;  // the front IoU of those per-row intervals (a bound for any stack on this axis)
 };
 
-SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source);
+SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& source, EdgeRule edges = EdgeRule::Fit);
 
 // Walks up the axis and builds the primitive stack (stages 3 to 6). Throws InputError when the
 // silhouette is unusable.
