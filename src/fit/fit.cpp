@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include "treerecon/cloud/filters.h"
 #include "treerecon/cloud/kd_tree.h"
@@ -148,6 +149,18 @@ std::vector<double> subtree_length(const Skeleton& s) {
 
 }  // namespace
 
+const char* sweep_verdict_name(SweepVerdict v) {
+  switch (v) {
+    case SweepVerdict::Unsampled: return "unsampled";
+    case SweepVerdict::Kept: return "kept";
+    case SweepVerdict::InsideBranch: return "inside_branch";
+    case SweepVerdict::Isolated: return "isolated";
+    case SweepVerdict::Incoherent: return "incoherent";
+    case SweepVerdict::AbovePipe: return "above_pipe";
+  }
+  return "?";
+}
+
 ResidualStats residual_stats(std::vector<double> v) {
   ResidualStats r;
   v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
@@ -162,13 +175,81 @@ ResidualStats residual_stats(std::vector<double> v) {
   return r;
 }
 
+namespace {
+
+// L1 antitone regression: x_0 >= x_1 >= ... minimising sum |x_i - y_i|, by pool-adjacent-
+// violators with block medians (Robertson, Wright and Dykstra 1988, ch. 1). A short stretch of
+// low (or high) samples is outvoted by the longer run after (or before) it instead of dragging
+// everything behind it down, as a running clamp does.
+std::vector<double> antitone_l1(const std::vector<double>& y) {
+  struct Block {
+    std::size_t begin, end;
+    double value;
+  };
+  std::vector<Block> blocks;
+  blocks.reserve(y.size());
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    blocks.push_back({i, i + 1, y[i]});
+    while (blocks.size() >= 2 && blocks[blocks.size() - 2].value < blocks.back().value) {
+      const std::size_t b = blocks[blocks.size() - 2].begin, e = blocks.back().end;
+      blocks.pop_back();
+      blocks.back() = {b, e, median_of(std::vector<double>(y.begin() + static_cast<std::ptrdiff_t>(b),
+                                                           y.begin() + static_cast<std::ptrdiff_t>(e)))};
+    }
+  }
+  std::vector<double> x(y.size());
+  for (const Block& b : blocks) std::fill(x.begin() + static_cast<std::ptrdiff_t>(b.begin), x.begin() + static_cast<std::ptrdiff_t>(b.end), b.value);
+  return x;
+}
+
+double point_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Vector3d d = b - a;
+  const double l2 = d.squaredNorm();
+  const double u = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
+  return (a + u * d - p).norm();
+}
+
+}  // namespace
+
 Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& o) {
   if (slices.size() != skeleton.size()) throw InternalError("sweep", "one slice per node expected");
   Skeleton out = skeleton;
   if (skeleton.empty()) return out;
   const std::vector<Branch> axes = skeleton.axes();
   const std::vector<double> carried = subtree_length(skeleton);
+  const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
   std::vector<double> r(skeleton.size(), kNaN);
+  // Swept tubes so far (axes are listed parents first): the nodes in a k-d tree (input
+  // positions relative to the root, float), their recentred edges tested exactly.
+  const Eigen::Vector3d origin = skeleton.node(skeleton.root()).position;
+  std::vector<Eigen::Vector3f> node_pts(skeleton.size());
+  double max_edge = 0;
+  for (std::size_t i = 0; i < skeleton.size(); ++i) {
+    const SkeletonNode& n = skeleton.node(static_cast<int>(i));
+    node_pts[i] = (n.position - origin).cast<float>();
+    if (n.parent >= 0) max_edge = std::max(max_edge, (n.position - skeleton.node(n.parent).position).norm());
+  }
+  const KdTree node_tree(node_pts);
+  double max_swept = 0;
+  std::vector<KdTree::Match> near;
+  // A lateral's node inside a swept tube (its parent's, or a sibling's that the skeleton
+  // duplicated): its slice cuts that branch's surface, not its own.
+  auto inside_swept = [&](const Eigen::Vector3d& p) {
+    // A recentred node moved by at most its radius: search 2 r_max + the longest edge away.
+    node_tree.radius((p - origin).cast<float>(), static_cast<float>(2.0 * max_swept + max_edge), near, false);
+    for (const KdTree::Match& mt : near) {
+      const int j = static_cast<int>(mt.first);
+      const double rj = r[static_cast<std::size_t>(j)];
+      if (!std::isfinite(rj)) continue;
+      const int pj = skeleton.node(j).parent;
+      if (pj >= 0 && std::isfinite(r[static_cast<std::size_t>(pj)])) {
+        if (point_segment(p, out.node(j).position, out.node(pj).position) < std::max(rj, r[static_cast<std::size_t>(pj)])) return true;
+      } else if ((p - out.node(j).position).norm() < rj) {
+        return true;
+      }
+    }
+    return false;
+  };
   for (const Branch& axis : axes) {
     const std::vector<int>& nodes = axis.nodes;
     const bool lateral = axis.parent_branch >= 0;
@@ -176,42 +257,89 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     if (nodes.size() <= first) continue;
     const std::size_t m = nodes.size() - first;
     auto slice = [&](std::size_t k) -> FitSlice& { return slices[static_cast<std::size_t>(nodes[first + k])]; };
+    auto pos = [&](std::size_t k) -> const Eigen::Vector3d& { return skeleton.node(nodes[first + k]).position; };
     std::vector<double> s(m, 0.0);  // arc length
-    for (std::size_t k = 1; k < m; ++k) {
-      s[k] = s[k - 1] + (skeleton.node(nodes[first + k]).position - skeleton.node(nodes[first + k - 1]).position).norm();
+    for (std::size_t k = 1; k < m; ++k) s[k] = s[k - 1] + (pos(k) - pos(k - 1)).norm();
+    const int junction = nodes[0];
+    const double parent_r = lateral ? r[static_cast<std::size_t>(junction)] : INFINITY;
+    // A lateral is at most as thick as its parent just before the junction (when the skeleton
+    // labels a stem's continuation a lateral, that is the stem's radius).
+    double cap = INFINITY;
+    if (lateral) {
+      const int before = skeleton.node(junction).parent;
+      cap = std::max(parent_r, before >= 0 && std::isfinite(r[static_cast<std::size_t>(before)])
+                                   ? r[static_cast<std::size_t>(before)]
+                                   : parent_r);
     }
-    const double parent_r = lateral ? r[static_cast<std::size_t>(nodes[0])] : INFINITY;
     // The pipe model's radius at each node of a lateral (r^2 proportional to the length carried,
-    // Shinozaki et al. 1964): a sample far above it is not consistent with the parent.
+    // Shinozaki et al. 1964), for axes with too few samples of their own.
     std::vector<double> pipe(m, INFINITY);
     if (lateral) {
-      const double total = std::max(carried[static_cast<std::size_t>(nodes[0])], 1e-12);
+      const double total = std::max(carried[static_cast<std::size_t>(junction)], 1e-12);
       for (std::size_t k = 0; k < m; ++k) {
         const int id = nodes[first + k];
-        const double here = carried[static_cast<std::size_t>(id)] +
-                            (skeleton.node(id).position - skeleton.node(skeleton.node(id).parent).position).norm();
+        const double here = carried[static_cast<std::size_t>(id)] + (pos(k) - skeleton.node(skeleton.node(id).parent).position).norm();
         pipe[k] = parent_r * std::sqrt(std::clamp(here / total, 0.0, 1.0));
       }
     }
-    // Consistency with the neighbours: the median of the sampled radii in a window.
-    std::vector<std::size_t> known;
+    std::vector<double> y(m, kNaN);
     for (std::size_t k = 0; k < m; ++k) {
       FitSlice& sl = slice(k);
       sl.consistent = false;
       sl.added = false;
+      sl.verdict = SweepVerdict::Unsampled;
       if (!sl.sampled || !std::isfinite(sl.direct_radius)) continue;
+      if (lateral && inside_swept(pos(k))) {
+        sl.verdict = SweepVerdict::InsideBranch;
+        continue;
+      }
+      y[k] = sl.direct_radius;
+    }
+    // Coherence with the axis' own samples: within the tolerance of the median of the samples up
+    // to `window` nodes away, and at least one of them agrees. A sample with no other sample in
+    // its window is isolated: used only when the axis has too few coherent samples.
+    std::vector<std::size_t> coherent, isolated;
+    for (std::size_t k = 0; k < m; ++k) {
+      if (!std::isfinite(y[k])) continue;
       std::vector<double> win;
-      const std::size_t lo = k >= static_cast<std::size_t>(o.window) ? k - static_cast<std::size_t>(o.window) : 0;
-      const std::size_t hi = std::min(m - 1, k + static_cast<std::size_t>(o.window));
+      const std::size_t lo = k >= w ? k - w : 0, hi = std::min(m - 1, k + w);
+      std::size_t agree = 0;
       for (std::size_t j = lo; j <= hi; ++j) {
-        if (slice(j).sampled && std::isfinite(slice(j).direct_radius)) win.push_back(slice(j).direct_radius);
+        if (!std::isfinite(y[j])) continue;
+        win.push_back(y[j]);
+        if (j != k && std::abs(y[j] - y[k]) <= o.consistency * y[k]) ++agree;
+      }
+      if (win.size() == 1) {
+        isolated.push_back(k);
+        slice(k).verdict = SweepVerdict::Isolated;
+        continue;
       }
       const double med = median_of(win);
-      const bool ok = std::abs(sl.direct_radius - med) <= o.consistency * med && sl.direct_radius <= o.pipe_tolerance * pipe[k];
-      if (ok) {
-        sl.consistent = true;
-        known.push_back(k);
+      if (std::abs(y[k] - med) <= o.consistency * med && agree > 0) {
+        coherent.push_back(k);
+      } else {
+        slice(k).verdict = SweepVerdict::Incoherent;
       }
+    }
+    std::vector<std::size_t> known;
+    if (coherent.size() >= o.min_axis_samples || !lateral) {
+      // Enough samples of its own (or the stem): the axis is judged on them alone.
+      known = coherent;
+      if (known.empty()) known = isolated;
+    } else {
+      // Few samples: they must also be consistent with the parent (the pipe model).
+      std::merge(coherent.begin(), coherent.end(), isolated.begin(), isolated.end(), std::back_inserter(known));
+      known.erase(std::remove_if(known.begin(), known.end(),
+                                 [&](std::size_t k) {
+                                   if (y[k] <= o.pipe_tolerance * pipe[k]) return false;
+                                   slice(k).verdict = SweepVerdict::AbovePipe;
+                                   return true;
+                                 }),
+                  known.end());
+    }
+    for (std::size_t k : known) {
+      slice(k).consistent = true;
+      slice(k).verdict = SweepVerdict::Kept;
     }
     std::vector<double> v(m);
     const double tip = std::isfinite(parent_r) ? std::min(o.tip_radius, parent_r) : o.tip_radius;
@@ -226,16 +354,19 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         slice(k).added = true;
       }
     } else {
-      // Consistent samples, smoothed by the median of their consistent neighbours in the window
-      // (so the monotone pass below does not ratchet down on noise).
+      // Kept samples smoothed by the median of the kept ones in the window, then the closest
+      // non-increasing sequence (L1), so radii never grow towards the tip; at most the cap.
+      std::vector<double> sm(known.size());
       for (std::size_t q = 0; q < known.size(); ++q) {
         std::vector<double> win;
         for (std::size_t j : known) {
           const std::size_t gap = j > known[q] ? j - known[q] : known[q] - j;
-          if (gap <= static_cast<std::size_t>(o.window)) win.push_back(slice(j).direct_radius);
+          if (gap <= w) win.push_back(y[j]);
         }
-        v[known[q]] = median_of(win);
+        sm[q] = median_of(win);
       }
+      const std::vector<double> fit = antitone_l1(sm);
+      for (std::size_t q = 0; q < known.size(); ++q) v[known[q]] = std::min(fit[q], cap);
       for (std::size_t k = 0; k < known.front(); ++k) v[k] = v[known.front()];
       for (std::size_t q = 0; q + 1 < known.size(); ++q) {
         const std::size_t a = known[q], b = known[q + 1];
@@ -252,25 +383,32 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         v[k] = v[last] + u * (end_r - v[last]);
       }
     }
-    // Depth first along the axis: a node thicker than its predecessor is clamped to it when
-    // within the consistency tolerance, else set to child_ratio x the predecessor (the method's
-    // 0.85 rule); radii never grow towards the tip.
-    for (std::size_t k = 1; k < m; ++k) {
-      if (v[k] > v[k - 1]) v[k] = v[k] > (1.0 + o.consistency) * v[k - 1] ? o.child_ratio * v[k - 1] : v[k - 1];
-    }
-    if (lateral && v[0] > parent_r) {
-      const double cap = o.child_ratio * parent_r;
-      for (double& x : v) x = std::min(x, cap);
-    }
+    std::vector<std::size_t> centred;  // nodes moved to their circle centre
     for (std::size_t k = 0; k < m; ++k) {
       const int id = nodes[first + k];
       r[static_cast<std::size_t>(id)] = v[k];
+      max_swept = std::max(max_swept, v[k]);
       slice(k).swept_radius = v[k];
       out.node(id).radius = v[k];
       if (slice(k).consistent && o.recenter) {
         // Move the node to the circle centre (limited, so a bad centre cannot drag it far).
         const Eigen::Vector3d shift = slice(k).center - skeleton.node(id).position;
-        if (shift.norm() <= std::max(slice(k).direct_radius, 1e-9)) out.node(id).position = slice(k).center;
+        if (shift.norm() <= std::max(slice(k).direct_radius, 1e-9)) {
+          out.node(id).position = slice(k).center;
+          centred.push_back(k);
+        }
+      }
+    }
+    // The centre line between two centred nodes: the nodes between them move onto the line
+    // through the two centres (by arc length) when that stays inside the branch, so a skeleton
+    // that zigzags inside a thick stem (at junctions) does not add length, hence volume.
+    for (std::size_t q = 0; o.recenter && q + 1 < centred.size(); ++q) {
+      const std::size_t a = centred[q], b = centred[q + 1];
+      const Eigen::Vector3d ca = out.node(nodes[first + a]).position, cb = out.node(nodes[first + b]).position;
+      for (std::size_t k = a + 1; k < b; ++k) {
+        const double u = (s[k] - s[a]) / std::max(s[b] - s[a], 1e-12);
+        const Eigen::Vector3d p = ca + u * (cb - ca);
+        if ((p - pos(k)).norm() <= 2.0 * v[k]) out.node(nodes[first + k]).position = p;
       }
     }
   }
@@ -349,6 +487,56 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
   {
     auto st = report.stage("fit/sweeping");
     swept = sweep_radii(local, res.slices, o);
+  }
+  {
+    // Second pass with cutting planes normal to the branch, not to the skeleton edge: where the
+    // skeleton zigzags inside a thick stem (at junctions), the edge direction is off by tens of
+    // degrees, so the first plane was oblique and cut an ellipse (a radius too large, a centre
+    // off along the axis). The branch direction at a node: the chord between the axis nodes an
+    // arc length of max(2 r, 2 edges) before and after it (r: the first sweep's radius). Nodes
+    // whose direction turns by more than 10 degrees are sampled again; then the sweep re-runs.
+    auto st = report.stage("fit/resampling");
+    const double cos_limit = std::cos(10.0 * std::numbers::pi / 180.0);
+    std::vector<std::size_t> redo;
+    std::vector<NodeFrame> frames2 = frames;
+    for (const Branch& a : axes) {
+      const std::size_t n = a.nodes.size();
+      if (n < 3) continue;
+      std::vector<double> s(n, 0.0);
+      for (std::size_t k = 1; k < n; ++k) s[k] = s[k - 1] + (local.node(a.nodes[k]).position - local.node(a.nodes[k - 1]).position).norm();
+      const double edge = s.back() / static_cast<double>(n - 1);
+      for (std::size_t k = a.parent_branch >= 0 ? 1 : 0; k < n; ++k) {
+        const std::size_t id = static_cast<std::size_t>(a.nodes[k]);
+        const double len = std::max(2.0 * res.slices[id].swept_radius, 2.0 * edge);
+        std::size_t j0 = k, j1 = k;
+        while (j0 > 0 && s[k] - s[j0] < len) --j0;
+        while (j1 + 1 < n && s[j1] - s[k] < len) ++j1;
+        const Eigen::Vector3d chord = local.node(a.nodes[j1]).position - local.node(a.nodes[j0]).position;
+        if (!(chord.norm() > 1e-9)) continue;
+        const Eigen::Vector3d t = chord.normalized();
+        if (t.dot(frames[id].t) >= cos_limit) continue;
+        Eigen::Vector3d nn = frames[id].n - frames[id].n.dot(t) * t;
+        if (nn.norm() < 1e-6) nn = t.unitOrthogonal();
+        frames2[id] = {t, nn.normalized()};
+        redo.push_back(id);
+      }
+    }
+    auto run = [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t q = lo; q < hi; ++q) {
+        const std::size_t i = redo[q];
+        work[i] = sample_node(tree, local.node(static_cast<int>(i)).position, frames2[i], h, spacing, o,
+                              o.seed * 0x9E3779B97F4A7C15ull + i + 1);
+      }
+    };
+    if (o.parallel) {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, redo.size(), 8),
+                        [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
+    } else {
+      run(0, redo.size());
+    }
+    for (std::size_t i : redo) res.slices[i] = work[i].slice;
+    res.resampled = redo.size();
+    if (!redo.empty()) swept = sweep_radii(local, res.slices, o);
   }
   // Swept residuals over the same inlier points.
   for (std::size_t i = 0; i < res.slices.size(); ++i) {
@@ -472,6 +660,13 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/slice_half_width", fit.slice_half_width);
   report.set("fit/spacing", fit.spacing);
   report.set("fit/trunk_found", fit.trunk_found);
+  report.set("fit/resampled", fit.resampled);
+  // What the sweeping did with each cross-section (SweepVerdict).
+  std::size_t verdicts[6] = {};
+  for (const FitSlice& sl : fit.slices) ++verdicts[static_cast<std::size_t>(sl.verdict)];
+  for (std::size_t v = 0; v < 6; ++v) {
+    report.set(std::string("fit/verdict/") + sweep_verdict_name(static_cast<SweepVerdict>(v)), verdicts[v]);
+  }
   for (const auto& [name, d, s] : {std::tuple{"slice", st.slice_direct, st.slice_swept},
                                    std::tuple{"branch", st.branch_direct, st.branch_swept}}) {
     const std::string k = std::string("fit/residual/") + name;

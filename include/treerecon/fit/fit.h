@@ -35,19 +35,34 @@ struct FitOptions {
   double child_ratio = 0.85;      // a lateral thicker than its parent gets this x the parent
   double consistency = 0.25;      // a sample within this share of its neighbours' median is kept
   int window = 3;                 // neighbours on each side for that median
-  // A lateral's sample above this x the pipe model's radius (from the parent, r^2 proportional
-  // to the length carried) is not consistent with its parent.
+  // An axis with at least this many coherent samples is judged on them alone; one with fewer
+  // also needs its samples below pipe_tolerance x the pipe model's radius (from the parent,
+  // r^2 proportional to the length carried).
+  std::size_t min_axis_samples = 3;
   double pipe_tolerance = 1.5;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)
 };
 
+// What the sweeping made of a cross-section's direct radius (docs/fit.md).
+enum class SweepVerdict : std::uint8_t {
+  Unsampled,     // no circle
+  Kept,          // used (coherent with its axis; on an axis with few samples, also with the parent)
+  InsideBranch,  // a lateral's node inside an already swept tube (its parent's, or a duplicate
+                 // sibling's): the slice cuts that branch's surface
+  Isolated,      // no other sample within `window` nodes, on an axis with enough coherent ones
+  Incoherent,    // off the median of its neighbours by more than the tolerance, or none agrees
+  AbovePipe,     // on an axis with few samples: above pipe_tolerance x the pipe model's radius
+};
+const char* sweep_verdict_name(SweepVerdict v);
+
 // One cross-section (skeleton node).
 struct FitSlice {
   bool sampled = false;
-  bool consistent = false;    // the direct radius agreed with its neighbours
+  bool consistent = false;    // the direct radius was kept (verdict Kept)
   bool added = false;         // its axis had no usable sample (radius from the parent)
+  SweepVerdict verdict = SweepVerdict::Unsampled;
   double direct_radius = std::numeric_limits<double>::quiet_NaN();
   double swept_radius = 0.0;
   double direct_residual = std::numeric_limits<double>::quiet_NaN();  // mean |r_i - r_p|
@@ -77,6 +92,7 @@ struct FitResult {
   FitStats stats;
   double slice_half_width = 0, spacing = 0;  // the values used
   bool trunk_found = true;      // some slice in the lowest fifth of the stem was sampled
+  std::size_t resampled = 0;    // nodes sampled again normal to the fitted centre line
 };
 
 // Throws InputError(cloud_source / skeleton_source) when the skeleton does not match the
