@@ -563,6 +563,9 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     ++st.sampled;
     st.consistent += s.consistent;
     st.kept += s.consistent && std::abs(s.swept_radius - s.direct_radius) <= 0.05 * s.direct_radius;
+    // A slice inside another branch's tube cut that branch: neither radius of its own node
+    // describes its points, so it is left out of both tables (counted in fit/verdict/).
+    if (s.verdict == SweepVerdict::InsideBranch) continue;
     sd.push_back(s.direct_residual);
     ss.push_back(s.swept_residual);
   }
@@ -578,7 +581,7 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     for (std::size_t k = ax.parent_branch >= 0 ? 1 : 0; k < ax.nodes.size(); ++k) {
       const FitSlice& s = res.slices[static_cast<std::size_t>(ax.nodes[k])];
       added = added && s.added;
-      if (!s.sampled) continue;
+      if (!s.sampled || s.verdict == SweepVerdict::InsideBranch) continue;
       d += s.direct_residual;
       w += s.swept_residual;
       ++n;

@@ -79,7 +79,7 @@ struct ResidualStats {
 };
 
 struct FitStats {
-  ResidualStats slice_direct, slice_swept;    // over sampled slices
+  ResidualStats slice_direct, slice_swept;    // over sampled slices not inside another branch
   ResidualStats branch_direct, branch_swept;  // over branches with a sampled slice (branch = axis mean)
   std::vector<double> branch_mean_direct, branch_mean_swept;  // per axis (NaN when unsampled)
   std::size_t nodes = 0, sampled = 0, consistent = 0, kept = 0, added_axes = 0, axes = 0;
