@@ -157,6 +157,7 @@ const char* sweep_verdict_name(SweepVerdict v) {
     case SweepVerdict::Isolated: return "isolated";
     case SweepVerdict::Incoherent: return "incoherent";
     case SweepVerdict::AbovePipe: return "above_pipe";
+    case SweepVerdict::TooThick: return "too_thick";
   }
   return "?";
 }
@@ -193,8 +194,12 @@ std::vector<double> antitone_l1(const std::vector<double>& y) {
     while (blocks.size() >= 2 && blocks[blocks.size() - 2].value < blocks.back().value) {
       const std::size_t b = blocks[blocks.size() - 2].begin, e = blocks.back().end;
       blocks.pop_back();
-      blocks.back() = {b, e, median_of(std::vector<double>(y.begin() + static_cast<std::ptrdiff_t>(b),
-                                                           y.begin() + static_cast<std::ptrdiff_t>(e)))};
+      // The lower median: a tie between a thick and a thin stretch keeps the thin one (the
+      // method's conservative choice).
+      std::vector<double> v(y.begin() + static_cast<std::ptrdiff_t>(b), y.begin() + static_cast<std::ptrdiff_t>(e));
+      const std::size_t mid = (v.size() - 1) / 2;
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+      blocks.back() = {b, e, v[mid]};
     }
   }
   std::vector<double> x(y.size());
@@ -298,7 +303,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     // Coherence with the axis' own samples: within the tolerance of the median of the samples up
     // to `window` nodes away, and at least one of them agrees. A sample with no other sample in
     // its window is isolated: used only when the axis has too few coherent samples.
-    std::vector<std::size_t> coherent, isolated;
+    std::vector<std::size_t> coherent, isolated, near_median;
     for (std::size_t k = 0; k < m; ++k) {
       if (!std::isfinite(y[k])) continue;
       std::vector<double> win;
@@ -309,40 +314,102 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         win.push_back(y[j]);
         if (j != k && std::abs(y[j] - y[k]) <= o.consistency * y[k]) ++agree;
       }
+      const double med = median_of(win);
+      if (std::abs(y[k] - med) <= o.consistency * med) near_median.push_back(k);
       if (win.size() == 1) {
         isolated.push_back(k);
         slice(k).verdict = SweepVerdict::Isolated;
         continue;
       }
-      const double med = median_of(win);
       if (std::abs(y[k] - med) <= o.consistency * med && agree > 0) {
         coherent.push_back(k);
       } else {
         slice(k).verdict = SweepVerdict::Incoherent;
       }
     }
+    // A reliable sample: the circle fits its points well (mean |r_i - r| at most a fifth of r:
+    // the radius is well above the noise) over at least half the circle.
+    auto reliable = [&](std::size_t k) {
+      const FitSlice& sl = slice(k);
+      return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage;
+    };
+    const std::size_t trusted = static_cast<std::size_t>(std::count_if(coherent.begin(), coherent.end(), reliable));
+    // An axis with enough reliable coherent samples is measured: judged on its own samples and
+    // fitted by the L1 antitone regression. Otherwise (sparse or noisy scans: the circles are
+    // not to be trusted) the method's conservative rules: the pipe test for laterals and the
+    // running base-to-tip clamp.
+    const bool measured = trusted >= o.min_axis_samples;
     std::vector<std::size_t> known;
-    if (coherent.size() >= o.min_axis_samples || !lateral) {
-      // Enough samples of its own (or the stem): the axis is judged on them alone.
+    if (measured) {
+      // Enough reliable samples of its own: the axis is judged on its coherent samples alone.
       known = coherent;
-      if (known.empty()) known = isolated;
     } else {
-      // Few samples: they must also be consistent with the parent (the pipe model).
-      std::merge(coherent.begin(), coherent.end(), isolated.begin(), isolated.end(), std::back_inserter(known));
+      // Otherwise the method's rule: samples within the tolerance of their window's median
+      // (a lone one included); a lateral's must also be consistent with the parent (the pipe
+      // model).
+      known = near_median;
       known.erase(std::remove_if(known.begin(), known.end(),
                                  [&](std::size_t k) {
-                                   if (y[k] <= o.pipe_tolerance * pipe[k]) return false;
+                                   if (!lateral || y[k] <= o.pipe_tolerance * pipe[k]) return false;
                                    slice(k).verdict = SweepVerdict::AbovePipe;
                                    return true;
                                  }),
                   known.end());
     }
-    for (std::size_t k : known) {
-      slice(k).consistent = true;
-      slice(k).verdict = SweepVerdict::Kept;
+    // Radii do not grow towards the tips: a sample far above the axis' upper bound is not of this
+    // branch (foliage, a neighbour). The bound: a lateral's parent just before the junction; the
+    // stem's base (the median of its first three kept samples).
+    double bound = cap;
+    if (!lateral && !known.empty()) {
+      std::vector<double> base;
+      for (std::size_t q = 0; q < std::min<std::size_t>(3, known.size()); ++q) base.push_back(y[known[q]]);
+      bound = median_of(base);
     }
+    known.erase(std::remove_if(known.begin(), known.end(),
+                               [&](std::size_t k) {
+                                 if (!measured || y[k] <= (1.0 + o.consistency) * bound) return false;
+                                 slice(k).verdict = SweepVerdict::TooThick;
+                                 return true;
+                               }),
+                known.end());
     std::vector<double> v(m);
     const double tip = std::isfinite(parent_r) ? std::min(o.tip_radius, parent_r) : o.tip_radius;
+    // Each listed sample smoothed by the median of the listed ones within the window (so the
+    // sweep below does not ratchet down on noise).
+    auto smoothed = [&](const std::vector<std::size_t>& list) {
+      std::vector<double> out_v(list.size());
+      for (std::size_t q = 0; q < list.size(); ++q) {
+        std::vector<double> win;
+        for (std::size_t j : list) {
+          const std::size_t gap = j > list[q] ? j - list[q] : list[q] - j;
+          if (gap <= w) win.push_back(y[j]);
+        }
+        out_v[q] = median_of(win);
+      }
+      return out_v;
+    };
+    // v at the listed nodes from `values`; linear in arc length between them, the first value
+    // before them, a linear taper to the tip radius after the last one. Nodes before `from` stay.
+    auto fill = [&](const std::vector<std::size_t>& list, const std::vector<double>& values, std::size_t from) {
+      for (std::size_t q = 0; q < list.size(); ++q) v[list[q]] = values[q];
+      for (std::size_t k = from; k < list.front(); ++k) v[k] = values.front();
+      for (std::size_t q = 0; q + 1 < list.size(); ++q) {
+        const std::size_t a = list[q], b = list[q + 1];
+        for (std::size_t k = a + 1; k < b; ++k) v[k] = v[a] + (s[k] - s[a]) / std::max(s[b] - s[a], 1e-12) * (v[b] - v[a]);
+      }
+      const std::size_t last = list.back();
+      const double end_r = std::min(tip, v[last]);
+      for (std::size_t k = last + 1; k < m; ++k) {
+        v[k] = v[last] + (s[k] - s[last]) / std::max(s[m - 1] - s[last], 1e-12) * (end_r - v[last]);
+      }
+    };
+    // The method's sweep, from node `from` on: a node thicker than its predecessor is clamped to
+    // it when within the tolerance, else set to child_ratio x the predecessor (the 0.85 rule).
+    auto clamp_from = [&](std::size_t from) {
+      for (std::size_t k = std::max<std::size_t>(from, 1); k < m; ++k) {
+        if (v[k] > v[k - 1]) v[k] = v[k] > (1.0 + o.consistency) * v[k - 1] ? o.child_ratio * v[k - 1] : v[k - 1];
+      }
+    };
     if (known.empty()) {
       // No sample: the pipe model from the parent (r^2 proportional to the carried length).
       double base = std::isfinite(parent_r) ? parent_r : 10.0 * o.tip_radius;
@@ -353,35 +420,49 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         v[k] = len > 0 ? base + (tip - base) * s[k] / len : base;
         slice(k).added = true;
       }
+    } else if (!measured) {
+      fill(known, smoothed(known), 0);
+      clamp_from(1);
+      if (lateral && v[0] > parent_r) {
+        for (double& x : v) x = std::min(x, o.child_ratio * parent_r);  // at most 0.85 x the parent
+      }
     } else {
-      // Kept samples smoothed by the median of the kept ones in the window, then the closest
-      // non-increasing sequence (L1), so radii never grow towards the tip; at most the cap.
-      std::vector<double> sm(known.size());
-      for (std::size_t q = 0; q < known.size(); ++q) {
-        std::vector<double> win;
-        for (std::size_t j : known) {
-          const std::size_t gap = j > known[q] ? j - known[q] : known[q] - j;
-          if (gap <= w) win.push_back(y[j]);
+      // A measured axis: the closest non-increasing sequence (L1) to its smoothed samples, at
+      // most the cap, so a stretch of bad samples shorter than the good run after it is
+      // outvoted instead of dragging the rest of the axis down.
+      std::vector<double> fit = antitone_l1(smoothed(known));
+      for (double& x : fit) x = std::min(x, cap);
+      // The measurement ends where reliable kept samples thin out (fewer than half the nodes of
+      // a window: a stem entering a crown of foliage and junk circles). Beyond, the method's
+      // conservative sweep from there.
+      std::size_t end = known.size() - 1;
+      auto dense = [&](std::size_t k) {
+        const std::size_t lo = k >= 2 * w ? k - 2 * w : 0;
+        std::size_t n = 0;
+        for (std::size_t j : known) n += j >= lo && j <= k && reliable(j);
+        return 2 * n >= k - lo + 1;
+      };
+      while (end > 0 && !dense(known[end])) --end;
+      const std::vector<std::size_t> head(known.begin(), known.begin() + static_cast<std::ptrdiff_t>(end + 1));
+      fill(head, std::vector<double>(fit.begin(), fit.begin() + static_cast<std::ptrdiff_t>(end + 1)), 0);
+      if (end + 1 < known.size()) {
+        const std::size_t anchor = known[end];
+        std::vector<std::size_t> tail{anchor};
+        for (std::size_t k : near_median) {
+          if (k > anchor && (!lateral || y[k] <= o.pipe_tolerance * pipe[k])) tail.push_back(k);
         }
-        sm[q] = median_of(win);
+        for (std::size_t q = end + 1; q < known.size(); ++q) slice(known[q]).verdict = SweepVerdict::Incoherent;
+        known = head;
+        known.insert(known.end(), tail.begin() + 1, tail.end());
+        std::vector<double> values = smoothed(tail);
+        values.front() = v[anchor];
+        fill(tail, values, anchor);
+        clamp_from(anchor + 1);
       }
-      const std::vector<double> fit = antitone_l1(sm);
-      for (std::size_t q = 0; q < known.size(); ++q) v[known[q]] = std::min(fit[q], cap);
-      for (std::size_t k = 0; k < known.front(); ++k) v[k] = v[known.front()];
-      for (std::size_t q = 0; q + 1 < known.size(); ++q) {
-        const std::size_t a = known[q], b = known[q + 1];
-        for (std::size_t k = a + 1; k < b; ++k) {
-          const double u = (s[k] - s[a]) / std::max(s[b] - s[a], 1e-12);
-          v[k] = v[a] + u * (v[b] - v[a]);
-        }
-      }
-      // Free end: a linear taper from the last sample to the tip radius.
-      const std::size_t last = known.back();
-      const double end_r = std::min(tip, v[last]);
-      for (std::size_t k = last + 1; k < m; ++k) {
-        const double u = (s[k] - s[last]) / std::max(s[m - 1] - s[last], 1e-12);
-        v[k] = v[last] + u * (end_r - v[last]);
-      }
+    }
+    for (std::size_t k : known) {
+      slice(k).consistent = true;
+      slice(k).verdict = SweepVerdict::Kept;
     }
     std::vector<std::size_t> centred;  // nodes moved to their circle centre
     for (std::size_t k = 0; k < m; ++k) {
@@ -521,6 +602,8 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
         redo.push_back(id);
       }
     }
+    std::vector<std::vector<float>> first_rho(local.size());
+    for (std::size_t i : redo) first_rho[i] = work[i].rho;
     auto run = [&](std::size_t lo, std::size_t hi) {
       for (std::size_t q = lo; q < hi; ++q) {
         const std::size_t i = redo[q];
@@ -534,7 +617,14 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     } else {
       run(0, redo.size());
     }
-    for (std::size_t i : redo) res.slices[i] = work[i].slice;
+    for (std::size_t i : redo) {
+      // Keep the first circle when the normal cut finds none (too few points on the new plane).
+      if (work[i].slice.sampled || !res.slices[i].sampled) {
+        res.slices[i] = work[i].slice;
+      } else {
+        work[i].rho.swap(first_rho[i]);
+      }
+    }
     res.resampled = redo.size();
     if (!redo.empty()) swept = sweep_radii(local, res.slices, o);
   }
@@ -665,9 +755,9 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/trunk_found", fit.trunk_found);
   report.set("fit/resampled", fit.resampled);
   // What the sweeping did with each cross-section (SweepVerdict).
-  std::size_t verdicts[6] = {};
+  std::size_t verdicts[7] = {};
   for (const FitSlice& sl : fit.slices) ++verdicts[static_cast<std::size_t>(sl.verdict)];
-  for (std::size_t v = 0; v < 6; ++v) {
+  for (std::size_t v = 0; v < 7; ++v) {
     report.set(std::string("fit/verdict/") + sweep_verdict_name(static_cast<SweepVerdict>(v)), verdicts[v]);
   }
   for (const auto& [name, d, s] : {std::tuple{"slice", st.slice_direct, st.slice_swept},

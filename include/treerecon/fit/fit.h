@@ -35,10 +35,13 @@ struct FitOptions {
   double child_ratio = 0.85;      // a lateral thicker than its parent gets this x the parent
   double consistency = 0.25;      // a sample within this share of its neighbours' median is kept
   int window = 3;                 // neighbours on each side for that median
-  // An axis with at least this many coherent samples is judged on them alone; one with fewer
-  // also needs its samples below pipe_tolerance x the pipe model's radius (from the parent,
-  // r^2 proportional to the length carried).
+  // An axis with at least this many coherent, reliable samples (mean residual at most
+  // reliable_residual x r, coverage at least reliable_coverage) is judged on its coherent samples
+  // alone; one with fewer also needs its samples below pipe_tolerance x the pipe model's radius
+  // (from the parent, r^2 proportional to the length carried).
   std::size_t min_axis_samples = 3;
+  double reliable_residual = 0.2;
+  double reliable_coverage = 0.6;
   double pipe_tolerance = 1.5;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
@@ -54,6 +57,8 @@ enum class SweepVerdict : std::uint8_t {
   Isolated,      // no other sample within `window` nodes, on an axis with enough coherent ones
   Incoherent,    // off the median of its neighbours by more than the tolerance, or none agrees
   AbovePipe,     // on an axis with few samples: above pipe_tolerance x the pipe model's radius
+  TooThick,      // more than (1 + consistency) x the axis' bound: a lateral's parent radius at
+                 // the junction, the stem's base radius (radii do not grow towards the tips)
 };
 const char* sweep_verdict_name(SweepVerdict v);
 
