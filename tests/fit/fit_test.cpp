@@ -60,8 +60,8 @@ TEST(CircleFit, RejectsShortArcsAndTooFewPoints) {
   EXPECT_FALSE(fit_circle(pts).has_value());
 }
 
-// Stem n0..n6 along z (1 m apart); lateral A from n3 (samples thicker than the parent); lateral
-// B from n4 without samples.
+// Stem n0..n6 along z (1 m apart); lateral A from n3 (11 cm samples, a little thicker than the
+// parent); lateral B from n4 without samples.
 struct HandSkeleton {
   Skeleton s;
   std::vector<FitSlice> slices;
@@ -80,83 +80,236 @@ HandSkeleton hand_skeleton() {
   h.b2 = h.s.add_node({0, 1.5, 4}, 0, h.b1);
   h.slices.resize(h.s.size());
   const double direct[7] = {0.10, 0.10, 0.30, -1, 0.09, 0.08, -1};
+  // Well-fitted circles (2 mm mean residual over the whole circle), so the axes are measured.
+  auto set = [&](int id, double r) {
+    FitSlice& sl = h.slices[static_cast<std::size_t>(id)];
+    sl.sampled = true;
+    sl.direct_radius = r;
+    sl.direct_residual = 0.002;
+    sl.coverage = 1.0;
+  };
   for (int i = 0; i < 7; ++i) {
-    if (direct[i] > 0) {
-      h.slices[static_cast<std::size_t>(stem[i])].sampled = true;
-      h.slices[static_cast<std::size_t>(stem[i])].direct_radius = direct[i];
-    }
+    if (direct[i] > 0) set(stem[i], direct[i]);
   }
-  for (int id : {h.a1, a2, h.a3}) {
-    h.slices[static_cast<std::size_t>(id)].sampled = true;
-    h.slices[static_cast<std::size_t>(id)].direct_radius = 0.2;
-  }
+  for (int id : {h.a1, a2, h.a3}) set(id, 0.11);
   return h;
 }
 
 TEST(Sweep, RulesOnHandMadeSkeleton) {
   HandSkeleton h = hand_skeleton();
-  FitOptions o;
-  o.tip_radius = 0.004;
-  o.pipe_tolerance = 1e9;  // this test is about the 0.85 rule (see PipeModelRejectsThickLaterals)
-  const Skeleton out = sweep_radii(h.s, h.slices, o);
+  const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
   auto r = [&](int id) { return out.node(id).radius; };
-  // Consistent samples kept (smoothed by the median of their consistent neighbours: n5 sees
-  // n4 and itself).
+  // Coherent samples kept (smoothed by the median of the kept ones within 3 nodes: n5 sees n4
+  // and itself).
   EXPECT_DOUBLE_EQ(r(0), 0.10);
   EXPECT_DOUBLE_EQ(r(1), 0.10);
   EXPECT_DOUBLE_EQ(r(4), 0.09);
   EXPECT_DOUBLE_EQ(r(5), 0.085);
-  // The spike at n2 is inconsistent: replaced by interpolation between n1 and n4 (as is n3).
+  // The spike at n2 is incoherent: replaced by interpolation between n1 and n4 (as is n3).
   EXPECT_FALSE(h.slices[2].consistent);
+  EXPECT_EQ(h.slices[2].verdict, SweepVerdict::Incoherent);
+  EXPECT_EQ(h.slices[3].verdict, SweepVerdict::Unsampled);
   EXPECT_NEAR(r(2), 0.10 - 0.01 / 3, 1e-12);
   EXPECT_NEAR(r(3), 0.10 - 0.02 / 3, 1e-12);
   // Free end: tapers to the tip radius.
   EXPECT_DOUBLE_EQ(r(6), 0.004);
-  // Lateral A is thicker than its parent: 0.85 x the parent's radius at the junction.
-  EXPECT_NEAR(r(h.a1), 0.85 * r(3), 1e-12);
-  EXPECT_NEAR(r(h.a3), 0.85 * r(3), 1e-12);
+  // Lateral A has three coherent samples of its own (judged on them, no pipe test) but they
+  // are (within 25 %) thicker than its parent: capped at the parent's radius just before the
+  // junction (n2).
+  EXPECT_EQ(h.slices[static_cast<std::size_t>(h.a1)].verdict, SweepVerdict::Kept);
+  EXPECT_FALSE(h.slices[static_cast<std::size_t>(h.a1)].added);
+  EXPECT_NEAR(r(h.a1), r(2), 1e-12);
+  EXPECT_NEAR(r(h.a3), r(2), 1e-12);
   // Lateral B had no samples: the pipe model, r = r_parent sqrt(1.5 m / 3.5 m), then the taper.
   EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.b1)].added);
   EXPECT_NEAR(r(h.b1), 0.09 * std::sqrt(1.5 / 3.5), 1e-12);
   EXPECT_DOUBLE_EQ(r(h.b2), 0.004);
-  // Nothing grows towards the tips.
+  // Nothing grows towards the tips (a lateral at most its parent's radius before the junction).
   for (std::size_t i = 0; i < out.size(); ++i) {
     const SkeletonNode& n = out.node(static_cast<int>(i));
-    if (n.parent >= 0) {
-      EXPECT_LE(n.radius, out.node(n.parent).radius + 1e-12) << "node " << i;
-    }
+    if (n.parent < 0) continue;
+    const SkeletonNode& p = out.node(n.parent);
+    const double limit = p.parent >= 0 ? std::max(p.radius, out.node(p.parent).radius) : p.radius;
+    EXPECT_LE(n.radius, limit + 1e-12) << "node " << i;
   }
 }
 
-TEST(Sweep, PipeModelRejectsThickLaterals) {
+TEST(Sweep, LateralFarThickerThanItsParentIsRejected) {
   HandSkeleton h = hand_skeleton();
+  for (int id : {h.a1, h.a3}) h.slices[static_cast<std::size_t>(id)].direct_radius = 0.2;
+  h.slices[static_cast<std::size_t>(h.a1 + 1)].direct_radius = 0.2;
   const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
-  // A carries 3 m of the 7.5 m beyond n3: the pipe model gives r(n3) sqrt(3 / 7.5); its 0.2 m
-  // samples are more than 1.5 x that, so none is consistent and A takes the pipe radius.
-  EXPECT_FALSE(h.slices[static_cast<std::size_t>(h.a1)].consistent);
+  // 20 cm > 1.25 x the parent's 9.7 cm: not this branch's circles; A is modelled from its parent.
+  EXPECT_EQ(h.slices[static_cast<std::size_t>(h.a1)].verdict, SweepVerdict::TooThick);
+  EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.a1)].added);
+  EXPECT_NEAR(out.node(h.a1).radius, out.node(3).radius * std::sqrt(3.0 / 7.5), 1e-12);
+}
+
+TEST(Sweep, PipeModelRejectsThickLateralsWithFewSamples) {
+  HandSkeleton h = hand_skeleton();
+  h.slices[static_cast<std::size_t>(h.a3)].sampled = false;  // A keeps two samples only
+  const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
+  // With fewer than 3 coherent samples A must also agree with its parent: A carries 3 m of the
+  // 7.5 m beyond n3, so the pipe model gives r(n3) sqrt(3 / 7.5) = 5.9 cm; 11 cm is more than
+  // 1.5 x that.
+  EXPECT_EQ(h.slices[static_cast<std::size_t>(h.a1)].verdict, SweepVerdict::AbovePipe);
   EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.a1)].added);
   EXPECT_NEAR(out.node(h.a1).radius, out.node(3).radius * std::sqrt(3.0 / 7.5), 1e-12);
   EXPECT_DOUBLE_EQ(out.node(h.a3).radius, 0.004);
 }
 
-TEST(Sweep, SmoothedAndNonIncreasingAlongAnAxis) {
+// A straight axis along z of n nodes 5 cm apart, every node sampled with radius r[k].
+std::pair<Skeleton, std::vector<FitSlice>> sampled_axis(const std::vector<double>& radii) {
   Skeleton s;
+  std::vector<FitSlice> sl(radii.size());
   int prev = -1;
-  for (int i = 0; i < 8; ++i) prev = s.add_node({0, 0, double(i)}, 0, prev);
-  std::vector<FitSlice> sl(8);
-  // Noise on 10 cm, then a jump to 20 cm (thicker than the parent by more than the tolerance).
-  const double d[8] = {0.10, 0.11, 0.10, 0.11, 0.20, 0.20, 0.20, 0.20};
-  for (int i = 0; i < 8; ++i) sl[static_cast<std::size_t>(i)].sampled = true, sl[static_cast<std::size_t>(i)].direct_radius = d[i];
+  for (std::size_t k = 0; k < radii.size(); ++k) {
+    prev = s.add_node({0, 0, 0.05 * static_cast<double>(k)}, 0, prev);
+    sl[k].sampled = true;
+    sl[k].direct_radius = radii[k];
+    sl[k].direct_residual = 0.002;
+    sl[k].coverage = 1.0;
+    sl[k].center = s.node(prev).position;
+  }
+  return {s, sl};
+}
+
+TEST(Sweep, ACorruptedStretchDoesNotDragTheAxisDown) {
+  // 10 cm, with 4 consecutive samples at 4 cm (coherent among themselves, so the window median
+  // keeps them) after the 5th node. The old running clamp went 10 -> 4 cm and then, each later
+  // 10 cm sample being "much thicker", 0.85 x per node down to nothing.
+  std::vector<double> r(20, 0.10);
+  for (std::size_t k = 5; k < 9; ++k) r[k] = 0.04;
+  auto [s, sl] = sampled_axis(r);
   const Skeleton out = sweep_radii(s, sl, FitOptions{});
-  // Window medians: {.10,.11,.10,.11} -> .105 (n0), .11 (n1 sees .20 too), then the monotone pass.
-  EXPECT_NEAR(out.node(0).radius, 0.105, 1e-12);
-  EXPECT_NEAR(out.node(1).radius, 0.105, 1e-12);  // .11 > .105 within 25 %: clamped
-  EXPECT_NEAR(out.node(2).radius, 0.105, 1e-12);
-  // n4's median is .20 > 1.25 x its predecessor: 0.85 x the predecessor; so on (each .20 jumps).
-  const double r3 = out.node(3).radius;
-  EXPECT_LE(r3, 0.105 + 1e-12);
-  EXPECT_NEAR(out.node(4).radius, 0.85 * r3, 1e-12);
-  for (int i = 1; i < 8; ++i) EXPECT_LE(out.node(i).radius, out.node(i - 1).radius + 1e-12);
+  for (std::size_t k = 0; k < 20; ++k) EXPECT_NEAR(out.node(static_cast<int>(k)).radius, 0.10, 1e-12) << "node " << k;
+}
+
+TEST(Sweep, UnreliableSamplesFallBackToTheMethodsClamp) {
+  // The same corrupted stretch, but every circle is poor (a quarter of the circle covered, as on
+  // sparse scans): the axis is not measured, so the method's running clamp applies (a thick
+  // sample after a thin one is set to 0.85 x it), and nothing grows towards the tip.
+  std::vector<double> r(20, 0.10);
+  for (std::size_t k = 5; k < 9; ++k) r[k] = 0.04;
+  auto [s, sl] = sampled_axis(r);
+  for (FitSlice& f : sl) f.coverage = 0.3;
+  const Skeleton out = sweep_radii(s, sl, FitOptions{});
+  EXPECT_NEAR(out.node(4).radius, 0.10, 1e-12);
+  EXPECT_NEAR(out.node(9).radius, 0.85 * out.node(8).radius, 1e-12);
+  for (int k = 1; k < 20; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
+}
+
+TEST(Sweep, ThickThenThinFollowsTheStep) {
+  // A real step (a stem that continues as a thinner branch): 12 cm then 3 cm; noise on both.
+  std::vector<double> r;
+  for (int k = 0; k < 12; ++k) r.push_back(0.12 + (k % 2 ? 0.003 : -0.003));
+  for (int k = 0; k < 12; ++k) r.push_back(0.03 + (k % 2 ? 0.001 : -0.001));
+  auto [s, sl] = sampled_axis(r);
+  const Skeleton out = sweep_radii(s, sl, FitOptions{});
+  for (int k = 0; k < 10; ++k) EXPECT_NEAR(out.node(k).radius, 0.12, 0.004) << k;
+  for (int k = 14; k < 24; ++k) EXPECT_NEAR(out.node(k).radius, 0.03, 0.0015) << k;
+  for (int k = 1; k < 24; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
+}
+
+TEST(Sweep, LateralSamplesInsideTheParentAreDropped) {
+  // Stem r = 15 cm along z; a lateral along +x from z = 1 m whose first two nodes lie inside the
+  // stem (their slices cut the stem: 15 cm circles), the rest on a 5 cm branch.
+  Skeleton s;
+  std::vector<int> stem;
+  int prev = -1;
+  for (int i = 0; i < 11; ++i) stem.push_back(prev = s.add_node({0, 0, 0.2 * i}, 0, prev));
+  std::vector<int> lat;
+  prev = stem[5];
+  for (double x : {0.05, 0.10, 0.20, 0.30, 0.40, 0.50}) lat.push_back(prev = s.add_node({x, 0, 1.0}, 0, prev));
+  std::vector<FitSlice> sl(s.size());
+  auto set = [&](int id, double r) {
+    FitSlice& f = sl[static_cast<std::size_t>(id)];
+    f.sampled = true;
+    f.direct_radius = r;
+    f.direct_residual = 0.002;
+    f.coverage = 1.0;
+  };
+  for (int id : stem) set(id, 0.15);
+  for (std::size_t k = 0; k < lat.size(); ++k) set(lat[k], k < 2 ? 0.15 : 0.05);
+  const Skeleton out = sweep_radii(s, sl, FitOptions{});
+  EXPECT_EQ(sl[static_cast<std::size_t>(lat[0])].verdict, SweepVerdict::InsideBranch);
+  EXPECT_EQ(sl[static_cast<std::size_t>(lat[1])].verdict, SweepVerdict::InsideBranch);
+  for (std::size_t k = 2; k < lat.size(); ++k) EXPECT_EQ(sl[static_cast<std::size_t>(lat[k])].verdict, SweepVerdict::Kept);
+  // Four coherent samples of its own: 5 cm, held back to the junction (not 15 cm).
+  for (int id : lat) EXPECT_NEAR(out.node(id).radius, 0.05, 1e-12);
+}
+
+// Points on the lateral surface of a cylinder (axis a -> b, radius r), ~density per m^2,
+// Gaussian noise; points inside `skip` (another cylinder) are left out, as a scanner would.
+void add_cylinder(PointCloud& c, Rng& rng, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r,
+                  double density, double noise, const AxisSegment* skip = nullptr) {
+  const Eigen::Vector3d d = (b - a).normalized();
+  const Eigen::Vector3d u = d.unitOrthogonal(), v = d.cross(u);
+  const double len = (b - a).norm();
+  const int n = static_cast<int>(2 * kPi * r * len * density);
+  for (int i = 0; i < n; ++i) {
+    const double t = rng.uniform(0.0, len), phi = rng.uniform(0.0, 2 * kPi);
+    const Eigen::Vector3d p = a + t * d + r * (std::cos(phi) * u + std::sin(phi) * v);
+    if (skip && point_segment_distance(p, skip->a, skip->b) < skip->radius) continue;
+    c.add_world(p + Eigen::Vector3d(rng.normal(0, noise), rng.normal(0, noise), rng.normal(0, noise)));
+  }
+}
+
+TEST(FitSkeleton, StemContinuationLabelledALateralKeepsItsRadius) {
+  // Stem r = 12 cm from z = 0 to 3 m; at 1.5 m a 3 m long 3 cm branch. The branch carries more
+  // length than the stem above the junction, so the skeleton's Gravelius axis turns into it and
+  // the stem's upper half is a lateral (the failure of issue #7: swept to the tip radius).
+  Rng rng(3);
+  PointCloud cloud;
+  const AxisSegment stem{{0, 0, 0}, {0, 0, 3}, 0.12};
+  const Eigen::Vector3d j(0, 0, 1.5), tip(3, 0, 1.9);
+  add_cylinder(cloud, rng, stem.a, stem.b, stem.radius, 2500, 0.003);
+  add_cylinder(cloud, rng, j, tip, 0.03, 2500, 0.003, &stem);
+  Skeleton sk;
+  int prev = -1, junction = -1;
+  for (int i = 0; i <= 30; ++i) {
+    prev = sk.add_node({0, 0, 0.05 * i}, 0, prev);
+    if (i == 30) junction = prev;
+  }
+  std::vector<int> top;
+  for (int i = 31; i <= 60; ++i) top.push_back(prev = sk.add_node({0, 0, 0.05 * i}, 0, prev));
+  prev = junction;
+  for (int i = 1; i <= 60; ++i) prev = sk.add_node(j + (tip - j) * (i / 60.0), 0, prev);
+  const std::vector<Branch> axes = sk.axes();
+  ASSERT_EQ(axes.size(), 2u);
+  ASSERT_EQ(axes[1].nodes[1], top.front());  // the stem's top is the lateral
+  Report report;
+  const FitResult fit = fit_skeleton(cloud, sk, FitOptions{}, Progress::silent(), report);
+  // Within 10 % over the top's middle 80 % (the last nodes taper to the tip).
+  for (std::size_t k = 3; k + 3 < top.size(); ++k) {
+    EXPECT_NEAR(fit.skeleton.node(top[k]).radius, 0.12, 0.012) << "stem node " << k << " above the junction";
+  }
+  // And the branch keeps its own 3 cm beyond the stem's surface.
+  const std::vector<int>& branch = axes[0].nodes;
+  for (std::size_t k = 36; k + 5 < branch.size(); ++k) EXPECT_NEAR(fit.skeleton.node(branch[k]).radius, 0.03, 0.003) << k;
+}
+
+TEST(FitSkeleton, ZigzagSkeletonInsideAStemGetsNormalCrossSections) {
+  // A 15 cm stem along z; the skeleton zigzags 8 cm sideways over 0.3 m (as skeletons do at
+  // junctions). Slices normal to the zigzag edges cut ellipses; the second pass cuts normal to
+  // the stem, and the centre line goes through the circle centres: radius and length right.
+  Rng rng(5);
+  PointCloud cloud;
+  add_cylinder(cloud, rng, {0, 0, 0}, {0, 0, 2}, 0.15, 3000, 0.003);
+  Skeleton sk;
+  int prev = -1;
+  for (int i = 0; i <= 40; ++i) {
+    const double z = 0.05 * i;
+    const double x = (i >= 18 && i <= 24) ? 0.08 * (1.0 - std::abs(i - 21) / 3.0) * (i % 2 ? 1 : -1) : 0.0;
+    prev = sk.add_node({x, 0, z}, 0, prev);
+  }
+  Report report;
+  const FitResult fit = fit_skeleton(cloud, sk, FitOptions{}, Progress::silent(), report);
+  EXPECT_GT(fit.resampled, 0u);
+  for (int i = 2; i <= 36; ++i) EXPECT_NEAR(fit.skeleton.node(i).radius, 0.15, 0.0075) << "node " << i;
+  double len = 0;
+  for (int i = 1; i <= 40; ++i) len += (fit.skeleton.node(i).position - fit.skeleton.node(i - 1).position).norm();
+  EXPECT_NEAR(len, 2.0, 0.06);
 }
 
 TEST(FitCylinderModel, VolumeOfKnownCylinderTree) {
