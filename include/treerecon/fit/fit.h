@@ -4,11 +4,14 @@
 //     branch (parallel-transport frames along the Gravelius axes, Hanson and Ma 1995); the
 //     points near the node and near the plane, projected onto it; a circle by RANSAC and least
 //     squares (circle_fit.h). Nodes without enough points on a long enough arc are unsampled.
-//  2. sweeping: a depth-first pass from the root along every axis: samples inconsistent with
-//     their neighbours (median of a window) or far above the pipe model are dropped, gaps
-//     interpolated, a node thicker than its predecessor clamped to it (or set to 0.85 x it when
-//     much thicker), free ends tapered to a tip radius, axes without any sample given a radius
-//     from the parent by the pipe model (r^2 proportional to the length carried).
+//  2. sweeping: a depth-first pass from the root along every axis: samples inside an already
+//     swept tube dropped; an axis with >= 3 coherent, reliable samples is judged on them alone
+//     and fitted by an L1 non-increasing regression (capped by its parent), else the method's
+//     rules (window median, pipe-model bound, base-to-tip clamp with the 0.85 rule); gaps
+//     interpolated, free ends tapered, axes without samples given the pipe-model radius; nodes
+//     moved onto the centre line through the circle centres; then the nodes whose branch
+//     direction (a chord over 2 r) differs from the skeleton edge by > 10 degrees are sampled
+//     again normal to the branch and the sweep re-run (docs/fit.md has the formulas).
 //  3. residuals per slice, branch and tree, for the direct and the swept radii.
 #include <cstdint>
 #include <limits>
@@ -107,7 +110,7 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
                        const std::string& skeleton_source = "skeleton");
 
 // Only the sweeping stage, on slices whose direct radii are set (for tests and re-runs):
-// fills swept_radius, consistent, added in `slices` and returns the swept skeleton.
+// fills swept_radius, consistent, added, verdict in `slices` and returns the swept skeleton.
 Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& options);
 
 ResidualStats residual_stats(std::vector<double> values);
