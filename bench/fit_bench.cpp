@@ -45,7 +45,7 @@ void BM_SyntheticRadius(benchmark::State& state) {
   FitResult fit;
   for (auto _ : state) fit = fit_skeleton(t.cloud, sk, FitOptions{}, Progress::silent(), report);
   double worst = 0, sum = 0, truth_volume = 0;
-  int n = 0, missing = 0;
+  int n = 0, missing = 0, within = 0;
   for (const AxisSegment& c : t.axes) {
     truth_volume += std::numbers::pi * c.radius * c.radius * (c.b - c.a).norm();
     if (c.radius < 0.02 - 1e-9) continue;
@@ -61,17 +61,20 @@ void BM_SyntheticRadius(benchmark::State& state) {
     }
     worst = std::max(worst, e);
     sum += e;
+    within += e <= 0.10;
     ++n;
   }
   const double volume = fit_cylinder_model(fit).summary().total_volume;
   state.counters["branches_r2cm"] = n;
   state.counters["missing"] = missing;
+  state.counters["within_10pct"] = within;  // issue #7: every found r >= 2 cm branch within 10 %
   state.counters["radius_err_max"] = worst;
   state.counters["radius_err_mean"] = n ? sum / n : 0;
   state.counters["volume_err"] = (volume - truth_volume) / truth_volume;
   state.counters["sampled_share"] = static_cast<double>(fit.stats.sampled) / static_cast<double>(fit.stats.nodes);
   state.counters["residual_direct_mm"] = fit.stats.slice_direct.mean * 1e3;
   state.counters["residual_swept_mm"] = fit.stats.slice_swept.mean * 1e3;
+  state.counters["resampled"] = static_cast<double>(fit.resampled);
 }
 BENCHMARK(BM_SyntheticRadius)
     ->ArgsProduct({{1, 2, 3, 4, 5}, {20000, 80000}})
