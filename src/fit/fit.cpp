@@ -302,7 +302,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     }
     // Coherence with the axis' own samples: within the tolerance of the median of the samples up
     // to `window` nodes away, and at least one of them agrees. A sample with no other sample in
-    // its window is isolated: used only when the axis has too few coherent samples.
+    // its window is isolated (used by the method's rule on axes that are not measured).
     std::vector<std::size_t> coherent, isolated, near_median;
     for (std::size_t k = 0; k < m; ++k) {
       if (!std::isfinite(y[k])) continue;
@@ -327,8 +327,9 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         slice(k).verdict = SweepVerdict::Incoherent;
       }
     }
-    // A reliable sample: the circle fits its points well (mean |r_i - r| at most a fifth of r:
-    // the radius is well above the noise) over at least half the circle.
+    // A reliable sample: the circle fits its points well (mean |r_i - r| at most
+    // reliable_residual x r: the radius is well above the noise) over at least
+    // reliable_coverage of the circle.
     auto reliable = [&](std::size_t k) {
       const FitSlice& sl = slice(k);
       return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage;
