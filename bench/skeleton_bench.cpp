@@ -2,6 +2,9 @@
 // (accuracy against the known axes as counters) and on the shared real clouds.
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <cstdlib>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -88,6 +91,24 @@ void BM_SyntheticSeeds(benchmark::State& state) {
       recall.push_back(acc.recall);
       precision.push_back(acc.precision);
       tips.push_back(s.tip_count());
+      if (std::getenv("TREERECON_BENCH_VERBOSE"))
+        std::fprintf(stderr, "%s seed %d: recall %.3f precision %.3f tips %zu nodes %zu\n", skeleton_method_name(method),
+                     static_cast<int>(seed), acc.recall, acc.precision, static_cast<std::size_t>(s.tip_count()), s.size());
+      if (std::getenv("TREERECON_BENCH_VERBOSE") && std::string(std::getenv("TREERECON_BENCH_VERBOSE")) == "2") {
+        for (const auto& e : skeleton_segments(s)) {
+          const Eigen::Vector3d m = 0.5 * (e.a + e.b);
+          double dthick = 1e9, dall = 1e9;
+          for (const auto& ax : t.axes) {
+            const double d = point_segment_distance(m, ax.a, ax.b);
+            dall = std::min(dall, d);
+            if (ax.radius >= 0.01) dthick = std::min(dthick, d);
+          }
+          if (dthick > 0.05 && dall <= 0.05) continue;  // near a thin axis only: not counted
+          if (dthick > 0.05)
+            std::fprintf(stderr, "  far edge at (%.2f %.2f %.2f) len %.3f: %.3f m from a thick axis, r %.3f\n", m.x(), m.y(), m.z(),
+                         (e.b - e.a).norm(), dthick, e.radius);
+        }
+      }
     }
   }
   auto median = [](std::vector<double> v) {

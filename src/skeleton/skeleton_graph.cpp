@@ -12,6 +12,7 @@
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/union_find.h"
+#include "treerecon/skeleton/compare.h"
 
 namespace treerecon {
 
@@ -148,13 +149,46 @@ void remove_subtree(Tree& t, int id) {
   }
 }
 
-// Removes tip chains that do not reach out of their parent's surface by more than two steps.
+std::vector<double> subtree_lengths(const Tree& t);
+
+// The parent's axis around a junction: the polyline from `span` of path length below it (towards
+// the root) to `span` above it along its main child other than `skip`.
+std::vector<Eigen::Vector3d> parent_axis(const Tree& t, int junction, int skip, double span, const std::vector<double>& subtree) {
+  std::vector<Eigen::Vector3d> below{t.pos[static_cast<std::size_t>(junction)]};
+  double acc = 0;
+  for (int cur = junction; t.parent[static_cast<std::size_t>(cur)] >= 0 && acc < span;) {
+    const int p = t.parent[static_cast<std::size_t>(cur)];
+    acc += (t.pos[static_cast<std::size_t>(p)] - t.pos[static_cast<std::size_t>(cur)]).norm();
+    below.push_back(t.pos[static_cast<std::size_t>(p)]);
+    cur = p;
+  }
+  std::vector<Eigen::Vector3d> axis(below.rbegin(), below.rend());
+  acc = 0;
+  for (int cur = junction, from = skip; acc < span;) {
+    int next = -1;
+    for (int c : t.children[static_cast<std::size_t>(cur)]) {
+      if (c == from || !t.alive[static_cast<std::size_t>(c)]) continue;
+      if (next < 0 || subtree[static_cast<std::size_t>(c)] > subtree[static_cast<std::size_t>(next)]) next = c;
+    }
+    if (next < 0) break;
+    acc += (t.pos[static_cast<std::size_t>(next)] - t.pos[static_cast<std::size_t>(cur)]).norm();
+    axis.push_back(t.pos[static_cast<std::size_t>(next)]);
+    cur = next;
+    from = -1;
+  }
+  return axis;
+}
+
+// Removes tip chains that do not reach out of their parent's surface by more than a few steps:
+// the farthest chain node from the parent's axis (not the chain's length, so a chain that runs
+// along the parent's surface, from a ring of points split into arcs, is a spur too).
 void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
   for (int pass = 0; pass < 8; ++pass) {
     struct Spur {
       double length;
       int first;     // child of the junction where the chain starts
       int junction;
+      int tip;
     };
     std::vector<Spur> spurs;
     for (std::size_t i = 0; i < t.size(); ++i) {
@@ -166,7 +200,7 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
         const int p = t.parent[static_cast<std::size_t>(cur)];
         len += (t.pos[static_cast<std::size_t>(cur)] - t.pos[static_cast<std::size_t>(p)]).norm();
         if (t.children[static_cast<std::size_t>(p)].size() >= 2) {
-          spurs.push_back({len, cur, p});
+          spurs.push_back({len, cur, p, id});
           break;
         }
         cur = p;
@@ -175,13 +209,27 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
     std::sort(spurs.begin(), spurs.end(), [](const Spur& a, const Spur& b) {
       return a.length != b.length ? a.length < b.length : a.first < b.first;
     });
+    const std::vector<double> subtree = subtree_lengths(t);
     bool changed = false;
     for (const auto& s : spurs) {
       if (t.children[static_cast<std::size_t>(s.junction)].size() < 2) continue;  // no longer a junction
       const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
       (void)index;
       const double r = std::sqrt(static_cast<double>(d2));
-      if (s.length < o.spur_factor * r + o.spur_steps * o.node_spacing) {
+      const double limit = o.spur_factor * r + o.spur_steps * o.node_spacing;
+      bool spur = s.length < limit;
+      if (!spur) {
+        const std::vector<Eigen::Vector3d> axis = parent_axis(t, s.junction, s.first, s.length + r, subtree);
+        double reach = 0;
+        for (int cur = s.tip; cur != s.junction && reach < limit; cur = t.parent[static_cast<std::size_t>(cur)]) {
+          const Eigen::Vector3d& q = t.pos[static_cast<std::size_t>(cur)];
+          double d = (q - axis.front()).norm();
+          for (std::size_t k = 1; k < axis.size(); ++k) d = std::min(d, point_segment_distance(q, axis[k - 1], axis[k]));
+          reach = std::max(reach, d);
+        }
+        spur = reach < limit;
+      }
+      if (spur) {
         remove_subtree(t, s.first);
         changed = true;
       }

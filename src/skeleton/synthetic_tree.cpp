@@ -58,10 +58,17 @@ SyntheticAxisTree make_synthetic_axis_tree(const SyntheticAxisTreeOptions& o) {
     area += 2 * pi * c.radius * (c.b - c.a).norm();
     cumulative.push_back(area);
   }
+  // Inside another (flat-ended) cylinder: the projection lies within its length and the radial
+  // distance is below its radius. A capsule test (distance to the segment) would also drop the
+  // surface near joints inside the hemispherical caps, leaving unsampled rings there.
   auto inside_other = [&](const Eigen::Vector3d& p, std::size_t self) {
     for (std::size_t k = 0; k < cyl.size(); ++k) {
       if (k == self) continue;
-      if (point_segment_distance(p, cyl[k].a, cyl[k].b) < cyl[k].radius) return true;
+      const Eigen::Vector3d ab = cyl[k].b - cyl[k].a;
+      const double len2 = ab.squaredNorm();
+      const double t = len2 > 0 ? (p - cyl[k].a).dot(ab) / len2 : 0.0;
+      if (t < 0 || t > 1) continue;
+      if ((p - (cyl[k].a + t * ab)).squaredNorm() < cyl[k].radius * cyl[k].radius) return true;
     }
     return false;
   };
