@@ -179,9 +179,12 @@ std::vector<Eigen::Vector3d> parent_axis(const Tree& t, int junction, int skip, 
   return axis;
 }
 
-// Removes tip chains that do not reach out of their parent's surface by more than a few steps:
-// the farthest chain node from the parent's axis (not the chain's length, so a chain that runs
-// along the parent's surface, from a ring of points split into arcs, is a spur too).
+// Removes tip chains shorter than (junction radius) + spur_steps node spacings, and chains whose
+// farthest node stays within (junction radius) + spur_reach_steps node spacings of the parent's
+// axis: a chain that runs along the parent's surface (a ring of points split into arcs by the
+// bins) is long but never leaves the parent. The reach limit is tighter than the length limit,
+// so real twigs at narrow angles stay (measured on the accuracy set's growth trees: 2.5 steps
+// cost 1 % of recall, 1 step nothing).
 void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
   for (int pass = 0; pass < 8; ++pass) {
     struct Spur {
@@ -221,13 +224,14 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
       if (!spur) {
         const std::vector<Eigen::Vector3d> axis = parent_axis(t, s.junction, s.first, s.length + r, subtree);
         double reach = 0;
-        for (int cur = s.tip; cur != s.junction && reach < limit; cur = t.parent[static_cast<std::size_t>(cur)]) {
+        const double reach_limit = o.spur_factor * r + o.spur_reach_steps * o.node_spacing;
+        for (int cur = s.tip; cur != s.junction && reach < reach_limit; cur = t.parent[static_cast<std::size_t>(cur)]) {
           const Eigen::Vector3d& q = t.pos[static_cast<std::size_t>(cur)];
           double d = (q - axis.front()).norm();
           for (std::size_t k = 1; k < axis.size(); ++k) d = std::min(d, point_segment_distance(q, axis[k - 1], axis[k]));
           reach = std::max(reach, d);
         }
-        spur = reach < limit;
+        spur = reach < reach_limit;
       }
       if (spur) {
         remove_subtree(t, s.first);
@@ -337,8 +341,14 @@ int insert_on_chain(Tree& t, int lo, int hi, const Eigen::Vector3d& b, const Eig
   return best;
 }
 
-void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor, double parent_factor) {
+void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor, double parent_factor,
+                          double min_radius_steps) {
   const std::vector<double> subtree = subtree_lengths(t);
+  // Junctions on parents thinner than this are left as they are: their bins hardly mix the
+  // parent's ring with the branch base, and the rebuild zones (a few parent radii plus a step)
+  // would replace real structure (measured on the accuracy set's growth trees: rebuilding
+  // every junction cost 2.7 % recall and 1.4 % precision; from 1.5 steps on, nothing).
+  const double min_parent_r = min_radius_steps * step;
   // Axes: each starts at its junction (or the root) and follows the main child.
   std::vector<std::vector<int>> axes;
   std::vector<int> axis_parent;
@@ -379,7 +389,7 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
       JunctionLine parent_line;
       const double r = radius_at[static_cast<std::size_t>(j)] > 0 ? radius_at[static_cast<std::size_t>(j)]
                                                                   : surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(j)]);
-      if (fit_line(near, parent_line)) {
+      if (r >= min_parent_r && fit_line(near, parent_line)) {
         const double zone = zone_factor * r + 0.5 * step;
         // Side shoots of the base that stay inside the zone are leftovers of the junction.
         auto inside_zone = [&](int c) {
@@ -459,6 +469,7 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
       const double big_r = rs[rs.size() / 2];
       if (radius_at.size() < t.size()) radius_at.resize(t.size(), 0.0);
       radius_at[static_cast<std::size_t>(a[k])] = big_r;
+      if (big_r < min_parent_r) continue;
       double small_r = 0;
       for (int c : ch) {
         if (c == a[k + 1]) continue;
@@ -791,7 +802,7 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
   if (o.straighten) {
-    straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor, o.parent_zone_factor);
+    straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor, o.parent_zone_factor, o.junction_min_radius_steps);
     // Junctions now sit on their parent's axis, so the spur test sees the parent's full radius.
     prune_spurs(t, cloud_tree, o);
   }

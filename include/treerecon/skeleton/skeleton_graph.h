@@ -34,6 +34,9 @@ struct FinishOptions {
   // node_spacing is a spur and is removed.
   double spur_factor = 1.0;
   double spur_steps = 2.5;
+  // A tip branch whose farthest node lies within spur_factor x (radius at its junction) +
+  // spur_reach_steps x node_spacing of its parent's axis is a spur too, whatever its length.
+  double spur_reach_steps = 1.0;
   int smooth_iterations = 3;
   // Rounds moving chain nodes across their tangent to their points' trimmed centroid; off by
   // default (measured: 0 rounds 0.886 / 0.894 recall / precision on the 80k synthetic tree,
@@ -44,6 +47,8 @@ struct FinishOptions {
   // Parent-side junction zone, rebuilt by a Hermite bridge: parent_zone_factor x parent radius
   // + lateral radius + step on either side of a junction (0: off).
   double parent_zone_factor = 1.0;
+  // Only junctions whose parent radius is at least this many node spacings are rebuilt.
+  double junction_min_radius_steps = 1.5;
   bool extend = true;        // move ends out to the end of their points
 };
 
