@@ -1,10 +1,19 @@
 // treerecon: the command-line front end. Each subcommand lives in cmd_<verb>.cpp.
+// Built twice (apps/treerecon/CMakeLists.txt, docs/cli.md): treerecon-full with every command, and
+// the light treerecon (TREERECON_CLI_LIGHT) with the scan commands, which execs treerecon-full for
+// the others so that a scan never loads OpenCV, Embree or OpenSSL.
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
+#include <filesystem>
 #include <map>
 #include <memory>
+#include <set>
 #include <vector>
+
+#include <unistd.h>
 
 #include "command.h"
 #include "treerecon/core/error.h"
@@ -28,6 +37,39 @@ bool register_command(const std::string& name, const std::string& description, C
   return true;
 }
 
+#ifdef TREERECON_CLI_LIGHT
+namespace {
+struct FullCommand {
+  const char* name;
+  const char* description;
+};
+constexpr FullCommand kFullCommands[] = {
+#include "full_commands.inc"
+};
+
+// Replaces this process by treerecon-full beside /proc/self/exe, with the same argv (argv[0] too,
+// so usage lines read as before). Returns only on failure: exit code 2.
+int exec_full(char** argv) {
+  std::error_code ec;
+  auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) {
+    std::fprintf(stderr, "error: /proc/self/exe: %s (internal error; please report it)\n", ec.message().c_str());
+    return 2;
+  }
+  const std::string full = (self.parent_path() / TREERECON_CLI_FULL_NAME).string();
+  ::execv(full.c_str(), argv);
+  const int err = errno;
+  if (err == ENOENT) {
+    std::fprintf(stderr, "error: %s: missing; this command runs %s, installed beside treerecon\n", full.c_str(),
+                 TREERECON_CLI_FULL_NAME);
+  } else {
+    std::fprintf(stderr, "error: %s: cannot run: %s\n", full.c_str(), std::strerror(err));
+  }
+  return 2;
+}
+}  // namespace
+#endif
+
 }  // namespace treerecon::cli
 
 int main(int argc, char** argv) {
@@ -41,10 +83,24 @@ int main(int argc, char** argv) {
   app.add_option("--report", global.report_path, "Write per-stage seconds and metrics as JSON");
 
   auto& entries = registry();
+#ifdef TREERECON_CLI_LIGHT
+  // The other commands, without a setup: listed with their description; their arguments
+  // (--help too) are left to treerecon-full, which parses the same argv again.
+  for (const auto& c : kFullCommands) entries.push_back({c.name, c.description, nullptr});
+  std::set<CLI::App*> full_only;
+#endif
   std::sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   std::map<CLI::App*, CommandBody> bodies;
   for (auto& e : entries) {
     CLI::App* sub = app.add_subcommand(e.name, e.description);
+#ifdef TREERECON_CLI_LIGHT
+    if (!e.setup) {
+      sub->set_help_flag();
+      sub->prefix_command();
+      full_only.insert(sub);
+      continue;
+    }
+#endif
     sub->fallthrough();  // global options also after the subcommand
     bodies[sub] = e.setup(*sub);
   }
@@ -55,6 +111,11 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 1;
   }
+#ifdef TREERECON_CLI_LIGHT
+  for (CLI::App* sub : full_only) {
+    if (sub->parsed()) return exec_full(argv);
+  }
+#endif
 
   // The file named in an error: the exception carries it.
   try {
