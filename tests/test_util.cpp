@@ -16,12 +16,14 @@ std::string slurp(const std::filesystem::path& p) {
 }
 }  // namespace
 
-CliResult run_cli(const std::string& args) {
+CliResult run_cli(const std::string& args) { return run_program(TREERECON_CLI, args); }
+
+CliResult run_program(const std::string& program, const std::string& args) {
   static int counter = 0;
   const auto dir = std::filesystem::temp_directory_path() /
                    ("treerecon-cli-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
   std::filesystem::create_directories(dir);
-  const std::string cmd = std::string(TREERECON_CLI) + " " + args + " >" + (dir / "out").string() +
+  const std::string cmd = program + " " + args + " >" + (dir / "out").string() +
                           " 2>" + (dir / "err").string() + " </dev/null";
   const int status = std::system(cmd.c_str());
   CliResult r;

@@ -40,5 +40,7 @@ struct CliResult {
 
 // Runs `treerecon <args>` through the shell, capturing stdout and stderr.
 CliResult run_cli(const std::string& args);
+// Runs `<program> <args>` the same way (another executable, e.g. treerecon-full).
+CliResult run_program(const std::string& program, const std::string& args);
 
 }  // namespace treerecon::test

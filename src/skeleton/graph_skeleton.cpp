@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <map>
 #include <numeric>
 #include <queue>
+#include <string>
 
 #include <tbb/parallel_for.h>
 
@@ -16,6 +18,18 @@ namespace treerecon {
 
 namespace {
 
+// An undirected edge a < b packed as a << 33 | b << 1 | far, so that sorting orders edges by
+// (a, b) and, among copies of one edge, puts first one whose far bit is 0: either end had the
+// other among its k nearest neighbours (the point graph); far = 1 only among the 2k nearest
+// (the bin clusters). One array of n x 2k words instead of two edge lists plus kNN tables.
+using PackedEdge = std::uint64_t;
+PackedEdge pack_edge(std::uint32_t i, std::uint32_t j, bool far) {
+  return static_cast<PackedEdge>(std::min(i, j)) << 33 | static_cast<PackedEdge>(std::max(i, j)) << 1 |
+         static_cast<PackedEdge>(far);
+}
+std::uint32_t edge_a(PackedEdge e) { return static_cast<std::uint32_t>(e >> 33); }
+std::uint32_t edge_b(PackedEdge e) { return static_cast<std::uint32_t>(e >> 1) & 0x7fffffffu; }
+bool edge_near(PackedEdge e) { return (e & 1) == 0; }
 
 }  // namespace
 
@@ -27,51 +41,54 @@ SkeletonGraph graph_skeleton(const std::vector<Eigen::Vector3f>& pts, const KdTr
   // Clusters inside a bin use twice as many neighbours: a thin bin cuts most of a point's k
   // nearest neighbours away and would break a stem's ring into arcs.
   const std::size_t kc = std::min(2 * o.k, n - 1);
-  std::vector<std::uint32_t> nbr;
-  std::vector<float> d2;
-  tree.all_knn(kc, nbr, d2);
-
-  // Undirected edge lists (i < j, deduplicated), kept when short enough.
-  using EdgeList = std::vector<std::pair<std::uint32_t, std::uint32_t>>;
-  EdgeList edges, cluster_edges;
-  edges.reserve(n * k);
-  cluster_edges.reserve(n * kc);
-  for (std::size_t i = 0; i < n; ++i) {
-    const double nn = std::sqrt(static_cast<double>(d2[i * kc]));
+  if (n >= (std::size_t{1} << 31)) {
+    throw InputError("graph skeleton", std::to_string(n) + " points; at most 2^31 - 1 are supported");
+  }
+  // Undirected edges (deduplicated), kept when short enough. Written straight from the kNN
+  // queries into one fixed slot per (point, neighbour), in parallel; unused slots stay 0, which
+  // is no edge (a < b), and are dropped.
+  std::vector<PackedEdge> edges(n * kc, 0);
+  tree.for_each_knn(kc, [&](std::uint32_t i, const std::uint32_t* idx, const float* d2, std::size_t m) {
+    if (m == 0) return;
+    const double nn = std::sqrt(static_cast<double>(d2[0]));
     const double limit = std::max(o.max_edge_factor * spacing, 2.0 * nn);
-    for (std::size_t m = 0; m < kc; ++m) {
-      const std::uint32_t j = nbr[i * kc + m];
-      if (j == i || std::sqrt(static_cast<double>(d2[i * kc + m])) > limit) continue;
-      const std::pair<std::uint32_t, std::uint32_t> e{static_cast<std::uint32_t>(std::min<std::size_t>(i, j)),
-                                                      static_cast<std::uint32_t>(std::max<std::size_t>(i, j))};
-      if (m < k) edges.push_back(e);
-      cluster_edges.push_back(e);
+    for (std::size_t s = 0; s < m; ++s) {
+      const std::uint32_t j = idx[s];
+      if (j == i || std::sqrt(static_cast<double>(d2[s])) > limit) continue;
+      edges[static_cast<std::size_t>(i) * kc + s] = pack_edge(i, j, s >= k);
     }
-  }
-  for (EdgeList* list : {&edges, &cluster_edges}) {
-    std::sort(list->begin(), list->end());
-    list->erase(std::unique(list->begin(), list->end()), list->end());
-  }
+  });
+  edges.erase(std::remove(edges.begin(), edges.end(), PackedEdge{0}), edges.end());
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end(), [](PackedEdge x, PackedEdge y) { return x >> 1 == y >> 1; }),
+              edges.end());
+  // The point graph's edges (k nearest), in (a, b) order.
+  auto for_each_near_edge = [&](auto&& f) {
+    for (const PackedEdge e : edges) {
+      if (edge_near(e)) f(edge_a(e), edge_b(e));
+    }
+  };
+  const auto near_edges = static_cast<std::size_t>(std::count_if(edges.begin(), edges.end(), edge_near));
 
   // CSR adjacency, both directions.
-  std::vector<std::uint32_t> start(n + 1, 0), adj(edges.size() * 2);
-  for (const auto& [a, b] : edges) {
+  std::vector<std::uint32_t> start(n + 1, 0), adj(near_edges * 2);
+  for_each_near_edge([&](std::uint32_t a, std::uint32_t b) {
     ++start[a + 1];
     ++start[b + 1];
-  }
+  });
   for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
   {
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (const auto& [a, b] : edges) {
+    for_each_near_edge([&](std::uint32_t a, std::uint32_t b) {
       adj[fill[a]++] = b;
       adj[fill[b]++] = a;
-    }
+    });
   }
   auto len = [&](std::uint32_t a, std::uint32_t b) { return static_cast<double>((pts[a] - pts[b]).norm()); };
 
   // Components of the point graph.
   UnionFind comp(n);
-  for (const auto& [a, b] : edges) comp.unite(a, b);
+  for_each_near_edge([&](std::uint32_t a, std::uint32_t b) { comp.unite(a, b); });
   std::vector<std::uint32_t> label(n);
   std::vector<std::size_t> comp_size(n, 0);
   for (std::size_t i = 0; i < n; ++i) {
@@ -169,7 +186,8 @@ SkeletonGraph graph_skeleton(const std::vector<Eigen::Vector3f>& pts, const KdTr
     if (std::isfinite(dist[i])) bin[i] = static_cast<std::int64_t>(std::floor(dist[i] / w));
   }
   UnionFind cl(n);
-  for (const auto& [a, b] : cluster_edges) {
+  for (const PackedEdge e : edges) {
+    const std::uint32_t a = edge_a(e), b = edge_b(e);
     if (bin[a] >= 0 && bin[a] == bin[b]) cl.unite(a, b);
   }
   std::vector<int> cluster(n, -1);
@@ -197,12 +215,12 @@ SkeletonGraph graph_skeleton(const std::vector<Eigen::Vector3f>& pts, const KdTr
 
   // Each cluster links to the lower-bin cluster it shares most graph edges with.
   std::vector<std::pair<int, int>> links;  // (upper cluster, lower cluster)
-  for (const auto& [a, b] : edges) {
+  for_each_near_edge([&](std::uint32_t a, std::uint32_t b) {
     const int ca = cluster[a], cb = cluster[b];
-    if (ca < 0 || cb < 0 || ca == cb) continue;
+    if (ca < 0 || cb < 0 || ca == cb) return;
     if (cluster_bin[static_cast<std::size_t>(ca)] > cluster_bin[static_cast<std::size_t>(cb)]) links.push_back({ca, cb});
     else if (cluster_bin[static_cast<std::size_t>(cb)] > cluster_bin[static_cast<std::size_t>(ca)]) links.push_back({cb, ca});
-  }
+  });
   std::sort(links.begin(), links.end());
   std::size_t i = 0;
   while (i < links.size()) {
