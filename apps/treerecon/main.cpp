@@ -108,6 +108,12 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
+#ifdef TREERECON_CLI_LIGHT
+    // `treerecon --help image` and the like: treerecon-full answers for its command.
+    for (CLI::App* sub : full_only) {
+      if (sub->parsed()) return exec_full(argv);
+    }
+#endif
     const int code = app.exit(e);
     return code == 0 ? 0 : 1;
   }

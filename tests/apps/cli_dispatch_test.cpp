@@ -40,6 +40,9 @@ TEST(CliDispatch, OtherCommandsRunInTheFullExecutableWithTheSameArgv) {
   EXPECT_EQ(h.exit_code, 0) << h.err;
   EXPECT_NE(h.out.find("--species"), std::string::npos) << h.out;
   EXPECT_NE(h.out.find(std::string(TREERECON_CLI) + " image"), std::string::npos) << h.out;
+  const auto h2 = run_cli("--help image");  // help before the command: the command's help too
+  EXPECT_EQ(h2.exit_code, 0) << h2.err;
+  EXPECT_EQ(h2.out, h.out);
 
   // Global options before the command, errors and exit codes exactly as treerecon-full's.
   const auto dir = test::temp_dir();
