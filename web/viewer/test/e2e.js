@@ -180,7 +180,14 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     // --- extend: E (one spacing) on a tip, then Alt+click twice
     nodes = await screen(page);
     s = structure(nodes);
-    const tip2 = [...s.values()].find((n) => n.children.length === 0 && n.id !== t1.id && !inPart.has(n.id) && isolated(nodes, n));
+    // The most isolated remaining tip on screen (clicking picks the nearest node within a few px).
+    const separation = (n) => Math.min(...nodes.filter((m) => m.id !== n.id).map((m) => Math.hypot(m.s.x - n.s.x, m.s.y - n.s.y)));
+    // Prefer a tip outside the re-hung part; a small skeleton may have none left.
+    const freeTips = [...s.values()].filter((n) => n.children.length === 0 && n.id !== t1.id);
+    const outside = freeTips.filter((n) => !inPart.has(n.id));
+    const tips2 = outside.length ? outside : freeTips;
+    const tip2 = tips2.sort((a, b) => separation(b) - separation(a))[0];
+    check(!!tip2, `a second free tip to extend (separation ${tip2 ? separation(tip2).toFixed(1) : '-'} px)`);
     await click(page, tip2);
     await page.keyboard.press('e');
     await idle(page);
@@ -198,8 +205,11 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     // --- trim: a junction's child branch beyond a node
     nodes = await screen(page);
     s = structure(nodes);
-    const trimAt = [...s.values()].find((n) => n.children.length === 1 && !stemNodes.some((m) => m.id === n.id) &&
-      isolated(nodes, n) && s.get(n.children[0]).children.length >= 1 && !inPart.has(n.id));
+    // The candidate that cuts off the fewest nodes, so laterals remain for the delete below.
+    const size = (id) => { let k = 0; for (const st = [id]; st.length; ++k) st.push(...s.get(st.pop()).children); return k; };
+    const trimAt = [...s.values()].filter((n) => n.children.length === 1 && !stemNodes.some((m) => m.id === n.id) &&
+      isolated(nodes, n) && s.get(n.children[0]).children.length >= 1)
+      .sort((a, b) => size(a.id) - size(b.id))[0];
     await click(page, trimAt);
     await page.keyboard.press('t');
     await idle(page);
@@ -211,8 +221,12 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     nodes = await screen(page);
     s = structure(nodes);
     const stemIds = new Set(stemNodes.map((n) => n.id));
-    const del = [...s.values()].find((n) => !stemIds.has(n.id) && n.parent >= 0 && stemIds.has(n.parent) === false &&
-      n.children.length <= 1 && isolated(nodes, n) && n.id !== trimAt.id);
+    const sep = (n) => Math.min(...nodes.filter((m) => m.id !== n.id).map((m) => Math.hypot(m.s.x - n.s.x, m.s.y - n.s.y)));
+    // A lateral node, preferably not the first of its curve; a small skeleton may only have those.
+    const lateral = [...s.values()].filter((n) => !stemIds.has(n.id) && n.parent >= 0 && n.children.length <= 1 && n.id !== trimAt.id);
+    const inner = lateral.filter((n) => !stemIds.has(n.parent));
+    const del = (inner.length ? inner : lateral).sort((a, b) => sep(b) - sep(a))[0];
+    check(!!del && sep(del) > 2, `a lateral node to delete (separation ${del ? sep(del).toFixed(1) : '-'} px)`);
     const before = nodes.length;
     await click(page, del);
     await page.keyboard.press('Delete');
