@@ -12,6 +12,7 @@
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/union_find.h"
+#include "treerecon/skeleton/compare.h"
 
 namespace treerecon {
 
@@ -148,13 +149,49 @@ void remove_subtree(Tree& t, int id) {
   }
 }
 
-// Removes tip chains that do not reach out of their parent's surface by more than two steps.
+std::vector<double> subtree_lengths(const Tree& t);
+
+// The parent's axis around a junction: the polyline from `span` of path length below it (towards
+// the root) to `span` above it along its main child other than `skip`.
+std::vector<Eigen::Vector3d> parent_axis(const Tree& t, int junction, int skip, double span, const std::vector<double>& subtree) {
+  std::vector<Eigen::Vector3d> below{t.pos[static_cast<std::size_t>(junction)]};
+  double acc = 0;
+  for (int cur = junction; t.parent[static_cast<std::size_t>(cur)] >= 0 && acc < span;) {
+    const int p = t.parent[static_cast<std::size_t>(cur)];
+    acc += (t.pos[static_cast<std::size_t>(p)] - t.pos[static_cast<std::size_t>(cur)]).norm();
+    below.push_back(t.pos[static_cast<std::size_t>(p)]);
+    cur = p;
+  }
+  std::vector<Eigen::Vector3d> axis(below.rbegin(), below.rend());
+  acc = 0;
+  for (int cur = junction, from = skip; acc < span;) {
+    int next = -1;
+    for (int c : t.children[static_cast<std::size_t>(cur)]) {
+      if (c == from || !t.alive[static_cast<std::size_t>(c)]) continue;
+      if (next < 0 || subtree[static_cast<std::size_t>(c)] > subtree[static_cast<std::size_t>(next)]) next = c;
+    }
+    if (next < 0) break;
+    acc += (t.pos[static_cast<std::size_t>(next)] - t.pos[static_cast<std::size_t>(cur)]).norm();
+    axis.push_back(t.pos[static_cast<std::size_t>(next)]);
+    cur = next;
+    from = -1;
+  }
+  return axis;
+}
+
+// Removes tip chains shorter than (junction radius) + spur_steps node spacings, and chains whose
+// farthest node stays within (junction radius) + spur_reach_steps node spacings of the parent's
+// axis: a chain that runs along the parent's surface (a ring of points split into arcs by the
+// bins) is long but never leaves the parent. The reach limit is tighter than the length limit,
+// so real twigs at narrow angles stay (measured on the accuracy set's growth trees: 2.5 steps
+// cost 1 % of recall, 1 step nothing).
 void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
   for (int pass = 0; pass < 8; ++pass) {
     struct Spur {
       double length;
       int first;     // child of the junction where the chain starts
       int junction;
+      int tip;
     };
     std::vector<Spur> spurs;
     for (std::size_t i = 0; i < t.size(); ++i) {
@@ -166,7 +203,7 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
         const int p = t.parent[static_cast<std::size_t>(cur)];
         len += (t.pos[static_cast<std::size_t>(cur)] - t.pos[static_cast<std::size_t>(p)]).norm();
         if (t.children[static_cast<std::size_t>(p)].size() >= 2) {
-          spurs.push_back({len, cur, p});
+          spurs.push_back({len, cur, p, id});
           break;
         }
         cur = p;
@@ -175,13 +212,28 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
     std::sort(spurs.begin(), spurs.end(), [](const Spur& a, const Spur& b) {
       return a.length != b.length ? a.length < b.length : a.first < b.first;
     });
+    const std::vector<double> subtree = subtree_lengths(t);
     bool changed = false;
     for (const auto& s : spurs) {
       if (t.children[static_cast<std::size_t>(s.junction)].size() < 2) continue;  // no longer a junction
       const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
       (void)index;
       const double r = std::sqrt(static_cast<double>(d2));
-      if (s.length < o.spur_factor * r + o.spur_steps * o.node_spacing) {
+      const double limit = o.spur_factor * r + o.spur_steps * o.node_spacing;
+      bool spur = s.length < limit;
+      if (!spur) {
+        const std::vector<Eigen::Vector3d> axis = parent_axis(t, s.junction, s.first, s.length + r, subtree);
+        double reach = 0;
+        const double reach_limit = o.spur_factor * r + o.spur_reach_steps * o.node_spacing;
+        for (int cur = s.tip; cur != s.junction && reach < reach_limit; cur = t.parent[static_cast<std::size_t>(cur)]) {
+          const Eigen::Vector3d& q = t.pos[static_cast<std::size_t>(cur)];
+          double d = (q - axis.front()).norm();
+          for (std::size_t k = 1; k < axis.size(); ++k) d = std::min(d, point_segment_distance(q, axis[k - 1], axis[k]));
+          reach = std::max(reach, d);
+        }
+        spur = reach < reach_limit;
+      }
+      if (spur) {
         remove_subtree(t, s.first);
         changed = true;
       }
@@ -289,8 +341,14 @@ int insert_on_chain(Tree& t, int lo, int hi, const Eigen::Vector3d& b, const Eig
   return best;
 }
 
-void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor, double parent_factor) {
+void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double zone_factor, double parent_factor,
+                          double min_radius_steps) {
   const std::vector<double> subtree = subtree_lengths(t);
+  // Junctions on parents thinner than this are left as they are: their bins hardly mix the
+  // parent's ring with the branch base, and the rebuild zones (a few parent radii plus a step)
+  // would replace real structure (measured on the accuracy set's growth trees: rebuilding
+  // every junction cost 2.7 % recall and 1.4 % precision; from 1.5 steps on, nothing).
+  const double min_parent_r = min_radius_steps * step;
   // Axes: each starts at its junction (or the root) and follows the main child.
   std::vector<std::vector<int>> axes;
   std::vector<int> axis_parent;
@@ -331,7 +389,7 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
       JunctionLine parent_line;
       const double r = radius_at[static_cast<std::size_t>(j)] > 0 ? radius_at[static_cast<std::size_t>(j)]
                                                                   : surface_distance(cloud_tree, t.pos[static_cast<std::size_t>(j)]);
-      if (fit_line(near, parent_line)) {
+      if (r >= min_parent_r && fit_line(near, parent_line)) {
         const double zone = zone_factor * r + 0.5 * step;
         // Side shoots of the base that stay inside the zone are leftovers of the junction.
         auto inside_zone = [&](int c) {
@@ -411,6 +469,7 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
       const double big_r = rs[rs.size() / 2];
       if (radius_at.size() < t.size()) radius_at.resize(t.size(), 0.0);
       radius_at[static_cast<std::size_t>(a[k])] = big_r;
+      if (big_r < min_parent_r) continue;
       double small_r = 0;
       for (int c : ch) {
         if (c == a[k + 1]) continue;
@@ -743,7 +802,7 @@ Skeleton finish_skeleton(const SkeletonGraph& graph, const PointCloud& cloud, co
   Tree t = spanning_tree(nodes, edges, root);
   prune_spurs(t, cloud_tree, o);
   if (o.straighten) {
-    straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor, o.parent_zone_factor);
+    straighten_junctions(t, cloud_tree, o.node_spacing, o.zone_factor, o.parent_zone_factor, o.junction_min_radius_steps);
     // Junctions now sit on their parent's axis, so the spur test sees the parent's full radius.
     prune_spurs(t, cloud_tree, o);
   }
