@@ -55,7 +55,8 @@ void BM_SyntheticRadius(benchmark::State& state) {
       continue;
     }
     const double e = std::abs(r - c.radius) / c.radius;
-    if (e > 0.2 && std::getenv("FIT_BENCH_VERBOSE")) {
+    const char* verbose = std::getenv("FIT_BENCH_VERBOSE");
+    if (verbose && e > (std::atoi(verbose) >= 2 ? 0.1 : 0.2)) {
       std::fprintf(stderr, "seed %d: cylinder r %.3f at (%.2f %.2f %.2f) -> %.3f\n", static_cast<int>(state.range(0)),
                    c.radius, c.a.x(), c.a.y(), c.a.z(), r);
     }
@@ -64,7 +65,38 @@ void BM_SyntheticRadius(benchmark::State& state) {
     within += e <= 0.10;
     ++n;
   }
-  const double volume = fit_cylinder_model(fit).summary().total_volume;
+  const CylinderModel model = fit_cylinder_model(fit);
+  const double volume = model.summary().total_volume;
+  if (const char* v = std::getenv("FIT_BENCH_VERBOSE"); v && std::atoi(v) >= 3) {
+    if (std::atoi(v) >= 4) {
+      const std::vector<int> stem = sk.axes().front().nodes;
+      for (std::size_t k = 0; k < std::min<std::size_t>(16, stem.size()); ++k) {
+        const Eigen::Vector3d a = sk.node(stem[k]).position, b = fit.skeleton.node(stem[k]).position;
+        std::fprintf(stderr, "  stem %zu: (%.3f %.3f %.3f) -> (%.3f %.3f %.3f) r %.3f\n", k, a.x(), a.y(), a.z(), b.x(), b.y(), b.z(), fit.skeleton.node(stem[k]).radius);
+      }
+    }
+    // Model volume by the nearest true cylinder (of each model cylinder's midpoint).
+    std::vector<double> got(t.axes.size(), 0.0);
+    for (const QsmCylinder& c : model.cylinders()) {
+      const Eigen::Vector3d mid = c.start + 0.5 * c.length * c.axis;
+      std::size_t best = 0;
+      double bd = INFINITY;
+      for (std::size_t i = 0; i < t.axes.size(); ++i) {
+        const double d = point_segment_distance(mid, t.axes[i].a, t.axes[i].b) - t.axes[i].radius;
+        if (d < bd) bd = d, best = i;
+      }
+      got[best] += std::numbers::pi * c.radius * c.radius * c.length;
+      if (std::atoi(v) >= 4 && best == 0) {
+        std::fprintf(stderr, "  -> branch %d order %d r %.3f len %.3f z %.2f added %d\n", c.branch, c.branch_order, c.radius, c.length, mid.z(), int(c.added));
+      }
+    }
+    for (std::size_t i = 0; i < t.axes.size(); ++i) {
+      const AxisSegment& c = t.axes[i];
+      const double want = std::numbers::pi * c.radius * c.radius * (c.b - c.a).norm();
+      std::fprintf(stderr, "seed %d: cylinder %zu r %.3f (%.2f %.2f %.2f)-(%.2f %.2f %.2f) volume %.5f -> %.5f (%+.0f %%)\n", static_cast<int>(state.range(0)), i,
+                   c.radius, c.a.x(), c.a.y(), c.a.z(), c.b.x(), c.b.y(), c.b.z(), want, got[i], 100 * (got[i] - want) / want);
+    }
+  }
   state.counters["branches_r2cm"] = n;
   state.counters["missing"] = missing;
   state.counters["within_10pct"] = within;  // issue #7: every found r >= 2 cm branch within 10 %

@@ -216,6 +216,34 @@ double point_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const E
 
 }  // namespace
 
+double scan_noise(const Skeleton& skeleton, const std::vector<FitSlice>& slices, const FitOptions& o) {
+  auto fits = [&](const FitSlice& sl) {
+    return sl.sampled && sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage;
+  };
+  // The stem's lowest fifth (at least its first 5 such slices): the bark every scan of a tree
+  // sees best. In a crown, most circles that pass the relative test are of foliage and twigs.
+  std::vector<double> res;
+  const std::vector<Branch> axes = skeleton.axes();
+  if (!axes.empty() && slices.size() == skeleton.size()) {
+    const std::vector<int>& stem = axes.front().nodes;
+    double len = 0;
+    for (std::size_t k = 1; k < stem.size(); ++k) len += (skeleton.node(stem[k]).position - skeleton.node(stem[k - 1]).position).norm();
+    double s_k = 0;
+    for (std::size_t k = 0; k < stem.size(); ++k) {
+      if (k > 0) s_k += (skeleton.node(stem[k]).position - skeleton.node(stem[k - 1]).position).norm();
+      const FitSlice& sl = slices[static_cast<std::size_t>(stem[k])];
+      if (s_k > 0.2 * len && res.size() >= 5) break;
+      if (fits(sl)) res.push_back(sl.direct_residual);
+    }
+  }
+  if (res.empty()) {
+    for (const FitSlice& sl : slices) {
+      if (fits(sl)) res.push_back(sl.direct_residual);
+    }
+  }
+  return res.empty() ? INFINITY : median_of(std::move(res));
+}
+
 Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& o) {
   if (slices.size() != skeleton.size()) throw InternalError("sweep", "one slice per node expected");
   Skeleton out = skeleton;
@@ -223,6 +251,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
   const std::vector<Branch> axes = skeleton.axes();
   const std::vector<double> carried = subtree_length(skeleton);
   const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
+  const double noise_limit = o.reliable_noise * scan_noise(skeleton, slices, o);
   std::vector<double> r(skeleton.size(), kNaN);
   // Swept tubes so far (axes are listed parents first): the nodes in a k-d tree (input
   // positions relative to the root, float), their recentred edges tested exactly.
@@ -278,14 +307,16 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     }
     // The pipe model's radius at each node of a lateral (r^2 proportional to the length carried,
     // Shinozaki et al. 1964), for axes with too few samples of their own.
+    // The length carried by node k and the edge into it.
+    auto carried_at = [&](std::size_t k) {
+      const int id = nodes[first + k];
+      const int up = skeleton.node(id).parent;
+      return std::max(carried[static_cast<std::size_t>(id)] + (up >= 0 ? (pos(k) - skeleton.node(up).position).norm() : 0.0), 1e-12);
+    };
     std::vector<double> pipe(m, INFINITY);
     if (lateral) {
       const double total = std::max(carried[static_cast<std::size_t>(junction)], 1e-12);
-      for (std::size_t k = 0; k < m; ++k) {
-        const int id = nodes[first + k];
-        const double here = carried[static_cast<std::size_t>(id)] + (pos(k) - skeleton.node(skeleton.node(id).parent).position).norm();
-        pipe[k] = parent_r * std::sqrt(std::clamp(here / total, 0.0, 1.0));
-      }
+      for (std::size_t k = 0; k < m; ++k) pipe[k] = parent_r * std::sqrt(std::clamp(carried_at(k) / total, 0.0, 1.0));
     }
     std::vector<double> y(m, kNaN);
     for (std::size_t k = 0; k < m; ++k) {
@@ -332,7 +363,8 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     // reliable_coverage of the circle.
     auto reliable = [&](std::size_t k) {
       const FitSlice& sl = slice(k);
-      return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage;
+      return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage &&
+             sl.direct_residual <= noise_limit;
     };
     const std::size_t trusted = static_cast<std::size_t>(std::count_if(coherent.begin(), coherent.end(), reliable));
     // An axis with enough reliable coherent samples is measured: judged on its own samples and
@@ -359,11 +391,19 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     }
     // Radii do not grow towards the tips: a sample far above the axis' upper bound is not of this
     // branch (foliage, a neighbour). The bound: a lateral's parent just before the junction; the
-    // stem's base (the median of its first three kept samples).
+    // stem's base: the median of its first 2 window + 1 reliable kept samples (the first three
+    // kept ones when none is reliable). The lowest slices of a scan are often cut by the ground
+    // or the crop, so fewer would let two bad ones set the bound.
     double bound = cap;
     if (!lateral && !known.empty()) {
       std::vector<double> base;
-      for (std::size_t q = 0; q < std::min<std::size_t>(3, known.size()); ++q) base.push_back(y[known[q]]);
+      for (std::size_t k : known) {
+        if (base.size() == 2 * w + 1) break;
+        if (reliable(k)) base.push_back(y[k]);
+      }
+      if (base.empty()) {
+        for (std::size_t q = 0; q < std::min<std::size_t>(3, known.size()); ++q) base.push_back(y[known[q]]);
+      }
       bound = median_of(base);
     }
     known.erase(std::remove_if(known.begin(), known.end(),
@@ -447,10 +487,18 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       const std::vector<std::size_t> head(known.begin(), known.begin() + static_cast<std::ptrdiff_t>(end + 1));
       fill(head, std::vector<double>(fit.begin(), fit.begin() + static_cast<std::ptrdiff_t>(end + 1)), 0);
       if (end + 1 < known.size()) {
+        // Past the measurement the circles are mostly of foliage and twigs around the axis (a
+        // crown), often as thick as the last measured radius, so the method's clamp either holds
+        // that radius or ratchets down on them. Instead the pipe model from the last measured
+        // node (r^2 proportional to the length carried, Shinozaki et al. 1964) bounds the radius
+        // and the reliable samples below it are kept: the axis tapers as it sheds its laterals.
         const std::size_t anchor = known[end];
+        const double at_anchor = carried_at(anchor);
+        std::vector<double> pipe_a(m, 0.0);
+        for (std::size_t k = anchor; k < m; ++k) pipe_a[k] = v[anchor] * std::sqrt(std::clamp(carried_at(k) / at_anchor, 0.0, 1.0));
         std::vector<std::size_t> tail{anchor};
         for (std::size_t k : near_median) {
-          if (k > anchor && (!lateral || y[k] <= o.pipe_tolerance * pipe[k])) tail.push_back(k);
+          if (k > anchor && reliable(k) && y[k] <= o.pipe_tolerance * pipe_a[k]) tail.push_back(k);
         }
         for (std::size_t q = end + 1; q < known.size(); ++q) slice(known[q]).verdict = SweepVerdict::Incoherent;
         known = head;
@@ -458,7 +506,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         std::vector<double> values = smoothed(tail);
         values.front() = v[anchor];
         fill(tail, values, anchor);
-        clamp_from(anchor + 1);
+        for (std::size_t k = anchor + 1; k < m; ++k) v[k] = std::min({v[k], pipe_a[k], v[k - 1]});
       }
     }
     for (std::size_t k : known) {
@@ -629,6 +677,7 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     res.resampled = redo.size();
     if (!redo.empty()) swept = sweep_radii(local, res.slices, o);
   }
+  res.noise = scan_noise(local, res.slices, o);
   // Swept residuals over the same inlier points.
   for (std::size_t i = 0; i < res.slices.size(); ++i) {
     FitSlice& s = res.slices[i];
@@ -755,6 +804,7 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/spacing", fit.spacing);
   report.set("fit/trunk_found", fit.trunk_found);
   report.set("fit/resampled", fit.resampled);
+  if (std::isfinite(fit.noise)) report.set("fit/noise_m", fit.noise);
   // What the sweeping did with each cross-section (SweepVerdict).
   std::size_t verdicts[7] = {};
   for (const FitSlice& sl : fit.slices) ++verdicts[static_cast<std::size_t>(sl.verdict)];

@@ -524,8 +524,19 @@ void straighten_junctions(Tree& t, const KdTree& cloud_tree, double step, double
         const Eigen::Vector3d tl = tangent_before(k - 1);
         for (std::size_t q = k; q <= e; ++q) t.pos[static_cast<std::size_t>(a[q])] = pos[k - 1] + (s[q] - s[k - 1]) * tl;
       } else if (has_r && e + 2 < n) {
-        const Eigen::Vector3d tr = tangent_after(e + 1);
-        for (std::size_t q = k; q <= e; ++q) t.pos[static_cast<std::size_t>(a[q])] = pos[e + 1] - (s[e + 1] - s[q]) * tr;
+        // Towards the root: the direction over as much clean axis as the zone is long (three
+        // nodes past a junction low on the stem point along the junction, and the root went
+        // out of the trunk: 0.38 m off a 0.15 m trunk's axis on a synthetic tree).
+        std::size_t far = e + 1;
+        while (far + 1 < n && !zone[far + 1] && s[far] - s[e + 1] < s[e + 1] - s[k]) ++far;
+        Eigen::Vector3d tr = far >= e + 3 ? Eigen::Vector3d((pos[far] - pos[e + 1]).normalized()) : tangent_after(e + 1);
+        // Each node onto that line at its own place along it (not at its arc length: a
+        // zigzag's arc would carry the root below the cloud), never beyond the next one.
+        double last = 0;
+        for (std::size_t q = e + 1; q-- > k;) {
+          last = std::max(last, tr.dot(pos[e + 1] - pos[q]));
+          t.pos[static_cast<std::size_t>(a[q])] = pos[e + 1] - last * tr;
+        }
       }
       k = e + 1;
     }

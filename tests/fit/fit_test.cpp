@@ -199,6 +199,49 @@ TEST(Sweep, UnreliableSamplesFallBackToTheMethodsClamp) {
   for (int k = 1; k < 20; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
 }
 
+TEST(Sweep, PastTheMeasurementTheStemTapersByThePipeModel) {
+  // A stem of 40 nodes 5 cm apart, a 0.5 m lateral (10 unsampled nodes) at node 20. Nodes 0-14
+  // are clean 10 cm circles (residual 2 mm: the bark's noise); from node 15 on, a crown: circles
+  // that also read 10 cm and fit within 15 % of it (15 mm), but at 7.5x the bark's noise. The
+  // old sweep kept them and held 10 cm to the top; now the measurement ends where reliable
+  // samples thin out (node 17: the last node with half of its 2 window of 7 nodes reliable),
+  // and from there the pipe model bounds the radius (r^2 proportional to the length carried).
+  std::vector<double> r(40, 0.10);
+  auto [s, sl] = sampled_axis(r);
+  for (std::size_t k = 15; k < 40; ++k) sl[k].direct_residual = 0.015;
+  int prev = 20;
+  for (int k = 1; k <= 10; ++k) {
+    prev = s.add_node({0.05 * k, 0, 1.0}, 0, prev);
+    sl.push_back(FitSlice{});
+  }
+  const FitOptions o;
+  EXPECT_NEAR(scan_noise(s, sl, o), 0.002, 1e-12);
+  const Skeleton out = sweep_radii(s, sl, o);
+  for (int k = 0; k <= 17; ++k) EXPECT_NEAR(out.node(k).radius, 0.10, 1e-12) << k;
+  // Length carried by node k and the edge into it: 5 cm per stem edge above, plus the lateral.
+  auto carried = [](int k) { return 0.05 * (39 - k) + (k <= 20 ? 0.5 : 0.0) + 0.05; };
+  // The free end's linear taper to the tip radius, from node 17 on, where the pipe model is not lower.
+  auto taper = [&](int k) { return 0.10 + (k - 17) / 22.0 * (o.tip_radius - 0.10); };
+  for (int k : {21, 25, 30}) {
+    EXPECT_NEAR(out.node(k).radius, std::min(taper(k), 0.10 * std::sqrt(carried(k) / carried(17))), 1e-9) << k;
+  }
+  EXPECT_LT(out.node(21).radius, taper(21) - 0.005);  // the pipe model binds past the lateral
+  for (int k = 1; k < 40; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
+  EXPECT_EQ(sl[30].verdict, SweepVerdict::Incoherent);
+}
+
+TEST(Sweep, TwoOrThreeThinSlicesAtTheBaseDoNotCapTheStem) {
+  // The lowest slices of a scan are often cut by the ground or the crop: three coherent, well
+  // fitted 11 cm circles below a 15 cm stem. The stem's bound was the median of its first three
+  // kept samples (11 cm), so every 15 cm sample was "too thick" and the stem read 11 cm; it is
+  // now the median of the first 7 reliable ones.
+  std::vector<double> r(20, 0.15);
+  for (std::size_t k = 0; k < 3; ++k) r[k] = 0.11;
+  auto [s, sl] = sampled_axis(r);
+  const Skeleton out = sweep_radii(s, sl, FitOptions{});
+  for (int k = 0; k < 20; ++k) EXPECT_NEAR(out.node(k).radius, 0.15, 1e-12) << k;
+}
+
 TEST(Sweep, ThickThenThinFollowsTheStep) {
   // A real step (a stem that continues as a thinner branch): 12 cm then 3 cm; noise on both.
   std::vector<double> r;

@@ -65,6 +65,22 @@ TEST(Skeletonize, GraphMethodRecoversSyntheticAxes) {
   }
 }
 
+TEST(Skeletonize, RootStaysInTheTrunkWhenAJunctionIsLowOnTheStem) {
+  // Seed 5 at 20k points: a junction zone reached the root, and the rebuild extrapolated the
+  // root along the tangent three nodes past it, which pointed along the junction: the root went
+  // to (-0.32, -0.21, -0.10), 0.38 m off a 0.15 m trunk's axis, below the cloud, with a 0.4 m
+  // chain outside the trunk (+13 % volume after the fit).
+  SyntheticAxisTreeOptions to;
+  to.points = 20000;
+  to.seed = 5;
+  const SyntheticAxisTree t = make_synthetic_axis_tree(to);
+  Report report;
+  const Skeleton s = skeletonize(t.cloud, "synthetic", SkeletonOptions{}, Progress::silent(), report);
+  const Eigen::Vector3d base = s.node(s.root()).position - t.cloud.origin();
+  EXPECT_LT(Eigen::Vector2d(base.x(), base.y()).norm(), 0.15);
+  EXPECT_GT(base.z(), -0.03);
+}
+
 TEST(Skeletonize, L1MethodRecoversSyntheticAxes) {
   // Smaller than the graph fixture: the contraction is the slow part in Debug.
   SyntheticAxisTreeOptions to;

@@ -45,6 +45,10 @@ struct FitOptions {
   std::size_t min_axis_samples = 3;
   double reliable_residual = 0.2;
   double reliable_coverage = 0.6;
+  // ... and mean residual at most reliable_noise x the scan's noise (scan_noise()): a circle
+  // through foliage or a clump of twigs can be within 20 % of a large radius, never near the
+  // noise of bark.
+  double reliable_noise = 4.0;
   double pipe_tolerance = 1.5;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
@@ -101,6 +105,7 @@ struct FitResult {
   double slice_half_width = 0, spacing = 0;  // the values used
   bool trunk_found = true;      // some slice in the lowest fifth of the stem was sampled
   std::size_t resampled = 0;    // nodes sampled again normal to the fitted centre line
+  double noise = 0;             // scan_noise() of the final slices (m; infinity: none)
 };
 
 // Throws InputError(cloud_source / skeleton_source) when the skeleton does not match the
@@ -112,6 +117,11 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
 // Only the sweeping stage, on slices whose direct radii are set (for tests and re-runs):
 // fills swept_radius, consistent, added, verdict in `slices` and returns the swept skeleton.
 Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, const FitOptions& options);
+
+// The scan's noise as the sweep sees it: the median direct residual of the stem's slices in its
+// lowest fifth (at least 5) whose circle fits within reliable_residual x r over
+// reliable_coverage of the ring; all such slices when the stem has none; infinity when none.
+double scan_noise(const Skeleton& skeleton, const std::vector<FitSlice>& slices, const FitOptions& options);
 
 ResidualStats residual_stats(std::vector<double> values);
 
