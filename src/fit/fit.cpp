@@ -251,7 +251,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
   const std::vector<Branch> axes = skeleton.axes();
   const std::vector<double> carried = subtree_length(skeleton);
   const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
-  const double noise_limit = o.reliable_noise * scan_noise(skeleton, slices, o);
+  const double noise = scan_noise(skeleton, slices, o);
   std::vector<double> r(skeleton.size(), kNaN);
   // Swept tubes so far (axes are listed parents first): the nodes in a k-d tree (input
   // positions relative to the root, float), their recentred edges tested exactly.
@@ -364,7 +364,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     auto reliable = [&](std::size_t k) {
       const FitSlice& sl = slice(k);
       return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage &&
-             sl.direct_residual <= noise_limit;
+             sl.direct_residual <= o.reliable_noise * noise;
     };
     const std::size_t trusted = static_cast<std::size_t>(std::count_if(coherent.begin(), coherent.end(), reliable));
     // An axis with enough reliable coherent samples is measured: judged on its own samples and
@@ -378,12 +378,14 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       known = coherent;
     } else {
       // Otherwise the method's rule: samples within the tolerance of their window's median
-      // (a lone one included); a lateral's must also be consistent with the parent (the pipe
-      // model).
+      // (a lone one included); a lateral's must also be consistent with the parent: at most
+      // pipe_tolerance x the pipe model's radius at the junction. (Not at the node: r^2
+      // proportional to the length carried goes to 0 at the tip, so a twig of even radius
+      // would lose its outer samples; a 2 cm one read 1.5 cm.)
       known = near_median;
       known.erase(std::remove_if(known.begin(), known.end(),
                                  [&](std::size_t k) {
-                                   if (!lateral || y[k] <= o.pipe_tolerance * pipe[k]) return false;
+                                   if (!lateral || y[k] <= o.pipe_tolerance * (reliable(k) ? pipe[0] : pipe[k])) return false;
                                    slice(k).verdict = SweepVerdict::AbovePipe;
                                    return true;
                                  }),
@@ -493,9 +495,13 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         // node (r^2 proportional to the length carried, Shinozaki et al. 1964) bounds the radius
         // and the reliable samples below it are kept: the axis tapers as it sheds its laterals.
         const std::size_t anchor = known[end];
-        const double at_anchor = carried_at(anchor);
+        // Past it: the pipe model from the last measured node, r_pipe(k) = v_a sqrt(L_k / L_a).
+        // Reliable samples up to pipe_tolerance x it are kept (the same L1 antitone fit), the
+        // radius never exceeds that tolerance over it, and after the last kept sample the
+        // taper is bounded by the pipe model from there. So the pipe model stands in for what
+        // is not measured, and junk circles in a crown cannot hold the last measured radius.
         std::vector<double> pipe_a(m, 0.0);
-        for (std::size_t k = anchor; k < m; ++k) pipe_a[k] = v[anchor] * std::sqrt(std::clamp(carried_at(k) / at_anchor, 0.0, 1.0));
+        for (std::size_t k = anchor; k < m; ++k) pipe_a[k] = v[anchor] * std::sqrt(std::clamp(carried_at(k) / carried_at(anchor), 0.0, 1.0));
         std::vector<std::size_t> tail{anchor};
         for (std::size_t k : near_median) {
           if (k > anchor && reliable(k) && y[k] <= o.pipe_tolerance * pipe_a[k]) tail.push_back(k);
@@ -505,8 +511,14 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         known.insert(known.end(), tail.begin() + 1, tail.end());
         std::vector<double> values = smoothed(tail);
         values.front() = v[anchor];
+        values = antitone_l1(values);
+        for (double& x : values) x = std::min(x, v[anchor]);
         fill(tail, values, anchor);
-        for (std::size_t k = anchor + 1; k < m; ++k) v[k] = std::min({v[k], pipe_a[k], v[k - 1]});
+        const std::size_t last = tail.back();
+        for (std::size_t k = anchor + 1; k < m; ++k) {
+          v[k] = std::min(v[k], o.pipe_tolerance * pipe_a[k]);
+          if (k > last) v[k] = std::min({v[k], v[last] * std::sqrt(std::clamp(carried_at(k) / carried_at(last), 0.0, 1.0)), v[k - 1]});
+        }
       }
     }
     for (std::size_t k : known) {

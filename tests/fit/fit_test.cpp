@@ -230,6 +230,24 @@ TEST(Sweep, PastTheMeasurementTheStemTapersByThePipeModel) {
   EXPECT_EQ(sl[30].verdict, SweepVerdict::Incoherent);
 }
 
+TEST(Sweep, ReliableSamplesPastTheMeasurementKeepTheirRadius) {
+  // A 5 cm branch of even radius, 30 nodes; nodes 0-9 are clean circles, then only every third
+  // one is (the others cover 40 % of the ring: a sparse scan). The measurement ends at node 13
+  // (the last with half of its window of 7 reliable); past it, reliable samples within 1.5 x
+  // the pipe model from the last kept one are kept: 15, 18, 21 (at 24 the pipe model, r^2
+  // proportional to the 0.3 m left, allows 0.05 x sqrt(6/9) x 1.5 < 5 cm). Bounding the radius
+  // by the pipe model from node 13 read 4.7 cm at node 15 and 3.6 cm at node 21.
+  auto [s, sl] = sampled_axis(std::vector<double>(30, 0.05));
+  for (std::size_t k = 10; k < 30; ++k) sl[k].coverage = k % 3 == 0 ? 0.7 : 0.4;
+  const FitOptions o;
+  const Skeleton out = sweep_radii(s, sl, o);
+  for (int k = 0; k <= 21; ++k) EXPECT_NEAR(out.node(k).radius, 0.05, 1e-12) << k;
+  auto taper = [&](int k) { return 0.05 + (k - 21) / 8.0 * (o.tip_radius - 0.05); };
+  for (int k : {23, 26, 29}) {
+    EXPECT_NEAR(out.node(k).radius, std::min(taper(k), 0.05 * std::sqrt((30.0 - k) / 9.0)), 1e-9) << k;
+  }
+}
+
 TEST(Sweep, TwoOrThreeThinSlicesAtTheBaseDoNotCapTheStem) {
   // The lowest slices of a scan are often cut by the ground or the crop: three coherent, well
   // fitted 11 cm circles below a 15 cm stem. The stem's bound was the median of its first three
