@@ -22,6 +22,7 @@ def near(q, tol=0.05):
                     if (p[0]-q[0])**2+(p[1]-q[1])**2+(p[2]-q[2])**2 < tol*tol: return True
     return False
 cat=collections.defaultdict(lambda:[0.0,0.0])
+axis={True:[0.0,0.0], False:[0.0,0.0]}
 for r in rows:
     R=float(r['radius']); L=float(r['length']); s=[float(r['start_'+c]) for c in 'xyz']; a=[float(r['axis_'+c]) for c in 'xyz']
     # basis
@@ -38,6 +39,12 @@ for r in rows:
     area=2*math.pi*R*L
     key=('added' if r['added']=='1' else 'fit')+(' r>=5cm' if R>=0.05 else ' r<5cm') + ' ord%s'%min(int(r['branch_order']),2)
     cat[key][0]+=area; cat[key][1]+=area*far/tot
+    # Where the cylinder's own axis (mid-length) has no point within 5 cm: a tube through empty
+    # space or amid foliage, whatever its radius.
+    mid=[s[k]+0.5*L*a[k] for k in range(3)]
+    axis[near(mid)][0]+=area; axis[near(mid)][1]+=area*far/tot
 tA=sum(v[0] for v in cat.values()); tF=sum(v[1] for v in cat.values())
 print('total area %.2f invented %.2f (%.1f%%)'%(tA,tF,100*tF/tA))
 for k in sorted(cat): print('%-22s area %.2f invented %.2f'%(k,cat[k][0],cat[k][1]))
+for k,name in ((True,'axis within 5 cm of a point'),(False,'axis farther than 5 cm')):
+    print('%-30s area %.2f invented %.2f'%(name,axis[k][0],axis[k][1]))
