@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "growth/png.h"
+#include "treerecon/core/png.h"
 #include "treerecon/core/error.h"
 
 namespace treerecon {
@@ -109,7 +109,7 @@ std::vector<std::uint8_t> leaf_texture_rgba(int size) {
 std::vector<std::uint8_t> leaf_texture_png(int size) {
   size = std::clamp(size, 8, 2048);
   const auto rgba = leaf_texture_rgba(size);
-  return detail::encode_png(rgba.data(), size, size, 4);
+  return png::encode(rgba.data(), size, size, 4);
 }
 
 Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season season, Rng& rng) {

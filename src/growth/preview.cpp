@@ -5,7 +5,7 @@
 #include <limits>
 #include <numbers>
 
-#include "growth/png.h"
+#include "treerecon/core/png.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 
@@ -15,19 +15,19 @@ namespace {
 
 // Alpha of a material's texture at uv (nearest texel); 255 without a texture.
 struct AlphaTexture {
-  detail::Image image;
+  png::Rgba image;
   bool test = false;
   std::uint8_t cutoff = 128;
   std::uint8_t alpha(float u, float v) const {
     if (image.width == 0) return 255;
     const int x = std::clamp(static_cast<int>(u * static_cast<float>(image.width)), 0, image.width - 1);
     const int y = std::clamp(static_cast<int>(v * static_cast<float>(image.height)), 0, image.height - 1);
-    return image.rgba[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4 + 3];
+    return image.pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4 + 3];
   }
   const std::uint8_t* texel(float u, float v) const {
     const int x = std::clamp(static_cast<int>(u * static_cast<float>(image.width)), 0, image.width - 1);
     const int y = std::clamp(static_cast<int>(v * static_cast<float>(image.height)), 0, image.height - 1);
-    return &image.rgba[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4];
+    return &image.pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x)) * 4];
   }
 };
 
@@ -35,7 +35,7 @@ std::vector<AlphaTexture> material_textures(const Mesh& mesh) {
   std::vector<AlphaTexture> t(std::max<std::size_t>(mesh.materials.size(), 1));
   for (std::size_t i = 0; i < mesh.materials.size(); ++i) {
     const Material& m = mesh.materials[i];
-    if (!m.base_color_png.empty()) t[i].image = detail::decode_png_rgba(m.base_color_png);
+    if (!m.base_color_png.empty()) t[i].image = png::decode_rgba(m.base_color_png);
     t[i].test = m.alpha == Material::Alpha::Mask && t[i].image.width > 0;
     t[i].cutoff = static_cast<std::uint8_t>(std::clamp(m.alpha_cutoff * 255.0f, 0.0f, 255.0f));
   }
@@ -289,7 +289,7 @@ std::vector<std::uint8_t> render_preview_rgb(const Mesh& mesh, const PreviewOpti
 std::vector<std::uint8_t> render_preview_png(const Mesh& mesh, const PreviewOptions& options) {
   const auto rgb = render_preview_rgb(mesh, options);
   const int s = std::clamp(options.view_size, 16, 4096);
-  return detail::encode_png(rgb.data(), 2 * s, s, 3);
+  return png::encode(rgb.data(), 2 * s, s, 3);
 }
 
 void write_preview(const std::string& path, const Mesh& mesh, const PreviewOptions& options) {

@@ -1,4 +1,4 @@
-// Image files through stb_image / stb_image_write (compiled static here). OpenCV's imgcodecs
+// Image files through stb_image (compiled static here; PNG writing is core/png.h). OpenCV's imgcodecs
 // did this before, but it links 120+ shared libraries (GDAL, HDF5, OpenEXR...) into every
 // treerecon command: 53 MB peak RSS for `treerecon --help`, against 18 MB without it.
 #include <algorithm>
@@ -17,9 +17,6 @@
 #pragma GCC diagnostic ignored "-Wunused-but-set-variable"
 #pragma GCC diagnostic ignored "-Wdouble-promotion"
 #endif
-#define STB_IMAGE_WRITE_STATIC
-#define STB_IMAGE_WRITE_IMPLEMENTATION
-#include <stb/stb_image_write.h>
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION
 #define STBI_NO_HDR
@@ -31,6 +28,7 @@
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
+#include "treerecon/core/png.h"
 #include "treerecon/image/image.h"
 
 namespace treerecon {
@@ -123,15 +121,9 @@ LoadedImage load_image(const std::string& path) {
 }
 
 namespace {
-void append(void* context, void* data, int size) {
-  auto* out = static_cast<std::vector<std::uint8_t>*>(context);
-  const auto* b = static_cast<const std::uint8_t*>(data);
-  out->insert(out->end(), b, b + size);
-}
 std::vector<std::uint8_t> encode(const std::uint8_t* pixels, int width, int height, int channels) {
-  std::vector<std::uint8_t> buf;
-  if (!stbi_write_png_to_func(append, &buf, width, height, channels, pixels, width * channels) || buf.empty())
-    throw IoError("png", "cannot encode PNG");
+  std::vector<std::uint8_t> buf = png::encode(pixels, width, height, channels);
+  if (buf.empty()) throw IoError("png", "cannot encode PNG");
   return buf;
 }
 void write_bytes(const std::string& path, const std::vector<std::uint8_t>& bytes) {

@@ -5,12 +5,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "treerecon/core/png.h"
 #include "treerecon/core/random.h"
 #include "treerecon/mesh/tube_mesher.h"
-
-#define STB_IMAGE_WRITE_STATIC
-#define STB_IMAGE_WRITE_IMPLEMENTATION
-#include <stb/stb_image_write.h>
 
 namespace treerecon {
 
@@ -86,15 +83,7 @@ std::vector<std::uint8_t> make_png() {
       }
     }
   }
-  std::vector<std::uint8_t> png;
-  stbi_write_png_to_func(
-      [](void* ctx, void* data, int size) {
-        auto* out = static_cast<std::vector<std::uint8_t>*>(ctx);
-        const auto* bytes = static_cast<const std::uint8_t*>(data);
-        out->insert(out->end(), bytes, bytes + size);
-      },
-      &png, kWidth, kHeight, 3, rgb.data(), kWidth * 3);
-  return png;
+  return png::encode(rgb.data(), kWidth, kHeight, 3);
 }
 
 }  // namespace

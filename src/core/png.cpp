@@ -1,4 +1,4 @@
-#include "growth/png.h"
+#include "treerecon/core/png.h"
 
 #include <cstring>
 
@@ -24,7 +24,7 @@
 #pragma GCC diagnostic pop
 #endif
 
-namespace treerecon::detail {
+namespace treerecon::png {
 
 namespace {
 void append(void* context, void* data, int size) {
@@ -34,23 +34,23 @@ void append(void* context, void* data, int size) {
 }
 }  // namespace
 
-std::vector<std::uint8_t> encode_png(const std::uint8_t* pixels, int width, int height, int channels) {
+std::vector<std::uint8_t> encode(const std::uint8_t* pixels, int width, int height, int channels) {
   std::vector<std::uint8_t> out;
   stbi_write_png_to_func(append, &out, width, height, channels, pixels, width * channels);
   return out;
 }
 
-Image decode_png_rgba(const std::vector<std::uint8_t>& png) {
-  Image img;
+Rgba decode_rgba(const std::vector<std::uint8_t>& png) {
+  Rgba img;
   if (png.empty()) return img;
   int w = 0, h = 0, c = 0;
   unsigned char* data = stbi_load_from_memory(png.data(), static_cast<int>(png.size()), &w, &h, &c, 4);
   if (!data) return img;
   img.width = w;
   img.height = h;
-  img.rgba.assign(data, data + static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
+  img.pixels.assign(data, data + static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
   stbi_image_free(data);
   return img;
 }
 
-}  // namespace treerecon::detail
+}  // namespace treerecon::png
