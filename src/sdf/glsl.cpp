@@ -93,7 +93,7 @@ float sdfFast(vec3 p) {
 vec3 normalAt(vec3 p, float e) {
   const vec2 k = vec2(1.0, -1.0);
   return normalize(k.xyy * sdf(p + k.xyy * e) + k.yyx * sdf(p + k.yyx * e) +
-                   k.yxy * sdf(p + k.yxy * e) + k.xxx * sdf(p + k.xxx * e));
+                   k.yxy * sdf(p + k.yxy * e) + vec3(k.x) * sdf(p + vec3(k.x) * e));
 }
 float ambientOcclusion(vec3 p, vec3 n, float span) {
   float occ = 0.0, w = 1.0;

@@ -283,7 +283,7 @@ float sdfStack(vec3 p) {
 vec3 normalStack(vec3 p, float e) {
   const vec2 k = vec2(1.0, -1.0);
   return normalize(k.xyy * sdfStack(p + k.xyy * e) + k.yyx * sdfStack(p + k.yyx * e) +
-                   k.yxy * sdfStack(p + k.yxy * e) + k.xxx * sdfStack(p + k.xxx * e));
+                   k.yxy * sdfStack(p + k.yxy * e) + vec3(k.x) * sdfStack(p + vec3(k.x) * e));
 }
 float occlusionStack(vec3 p, vec3 n, float span) {
   float occ = 0.0, w = 1.0;
