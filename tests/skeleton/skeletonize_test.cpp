@@ -36,6 +36,13 @@ const SyntheticAxisTree& small_tree() {
   return t;
 }
 
+SyntheticAxisTree synthetic_tree(std::size_t points, std::uint64_t seed) {
+  SyntheticAxisTreeOptions o;
+  o.points = points;
+  o.seed = seed;
+  return make_synthetic_axis_tree(o);
+}
+
 void expect_one_tree(const Skeleton& s) {
   EXPECT_NO_THROW(s.validate("skeleton"));
   EXPECT_EQ(s.preorder().size(), s.size());  // everything reachable from the one root
@@ -70,10 +77,7 @@ TEST(Skeletonize, RootStaysInTheTrunkWhenAJunctionIsLowOnTheStem) {
   // root along the tangent three nodes past it, which pointed along the junction: the root went
   // to (-0.32, -0.21, -0.10), 0.38 m off a 0.15 m trunk's axis, below the cloud, with a 0.4 m
   // chain outside the trunk (+13 % volume after the fit).
-  SyntheticAxisTreeOptions to;
-  to.points = 20000;
-  to.seed = 5;
-  const SyntheticAxisTree t = make_synthetic_axis_tree(to);
+  const SyntheticAxisTree t = synthetic_tree(20000, 5);
   Report report;
   const Skeleton s = skeletonize(t.cloud, "synthetic", SkeletonOptions{}, Progress::silent(), report);
   const Eigen::Vector3d base = s.node(s.root()).position - t.cloud.origin();
@@ -83,10 +87,7 @@ TEST(Skeletonize, RootStaysInTheTrunkWhenAJunctionIsLowOnTheStem) {
 
 TEST(Skeletonize, L1MethodRecoversSyntheticAxes) {
   // Smaller than the graph fixture: the contraction is the slow part in Debug.
-  SyntheticAxisTreeOptions to;
-  to.points = 3000;
-  to.seed = 5;
-  const SyntheticAxisTree t = make_synthetic_axis_tree(to);
+  const SyntheticAxisTree t = synthetic_tree(3000, 5);
   Report report;
   SkeletonOptions o;
   o.method = SkeletonMethod::L1;
