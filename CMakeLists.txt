@@ -48,7 +48,7 @@ treerecon_module(growth DEPS treerecon::core)
 treerecon_module(eval DEPS treerecon::core treerecon::cloud treerecon::io treerecon::mesh treerecon::skeleton treerecon::image TBB::tbb)
 treerecon_module(synth DEPS treerecon::core treerecon::io treerecon::mesh treerecon::image treerecon::sdf treerecon::growth treerecon::eval embree TBB::tbb)
 include(TreereconOpenSubdiv)
-treerecon_module(fit DEPS treerecon::core treerecon::cloud treerecon::skeleton treerecon::mesh treerecon::eval TBB::tbb
+treerecon_module(fit DEPS treerecon::core treerecon::cloud treerecon::skeleton treerecon::mesh treerecon::eval treerecon::growth TBB::tbb
                  PRIVATE_DEPS treerecon_opensubdiv)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)

@@ -6,6 +6,7 @@
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/eval/surface_distance.h"
+#include "treerecon/fit/scan_foliage.h"
 #include "treerecon/fit/tree_mesh.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/point_cloud_io.h"
@@ -93,7 +94,7 @@ PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& a, Conte
 }
 
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
-                   const std::string& skeleton_source, const FitArgs& a, Context& ctx) {
+                   const std::string& skeleton_source, const FitArgs& a, Context& ctx, const ScanLeaves* leaves) {
   FitOptions fo;
   fo.tip_radius = a.tip_radius;
   fo.slice_half_width = a.slice_width;
@@ -125,6 +126,18 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     mesh.name = "tree";
     ctx.progress.end();
     topo = mesh_topology(mesh);
+  }
+  if (leaves && leaves->cloud) {
+    auto s = ctx.report.stage("foliage");
+    ScanFoliageOptions fo_leaves;
+    fo_leaves.season = leaves->season;
+    fo_leaves.seed = a.seed;
+    const ScanFoliage foliage = scan_foliage(*leaves->cloud, leaves->leaf, fo_leaves);
+    ctx.report.set("foliage/cards", foliage.cards);
+    ctx.report.set("foliage/cells", foliage.cells);
+    ctx.report.set("foliage/leaf_size_m", foliage.leaf_size);
+    ctx.report.set("foliage/season", season_name(leaves->season));
+    if (foliage.cards > 0) mesh.append(foliage.mesh);
   }
   ctx.report.set("mesh/triangles", mesh.triangle_count());
   ctx.report.set("mesh/vertices", mesh.vertex_count());
@@ -158,7 +171,7 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     // as the fit itself.
     auto s = ctx.report.stage("eval");
     ctx.progress.begin("fit: measuring surface distances");
-    const SurfaceDistances d = surface_distances({mesh}, cloud);
+    const SurfaceDistances d = surface_distances({mesh}, leaves && leaves->cloud ? *leaves->cloud : cloud);
     ctx.progress.end();
     ctx.report.set("eval/points_to_surface_mean_m", d.points_mean);
     ctx.report.set("eval/points_to_surface_median_m", d.points_median);

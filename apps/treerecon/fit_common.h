@@ -9,6 +9,7 @@
 #include "treerecon/core/point_cloud.h"
 #include "treerecon/core/skeleton.h"
 #include "treerecon/fit/fit.h"
+#include "treerecon/growth/foliage.h"
 
 namespace treerecon::cli {
 
@@ -31,8 +32,19 @@ std::optional<double> units_factor(const FitArgs& args);
 // Reads a cloud (non-finite points dropped and counted), applies --units or warns when the
 // extent does not look like metres.
 PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& args, Context& ctx);
-// Fits, meshes, measures (surface distances when a report is written) and writes.
+// The scan's leaves (`cloud --leaves scan`): every cleaned point, which of them are leaves, and
+// the season of the cards.
+struct ScanLeaves {
+  const PointCloud* cloud = nullptr;  // all points (wood and leaves), the fit got the wood only
+  std::vector<bool> leaf;             // one per point of *cloud
+  Season season = Season::Summer;
+};
+
+// Fits, meshes, measures (surface distances when a report is written) and writes. With
+// `leaves`, the mesh also carries leaf cards at the leaf points (fit/scan_foliage.h) and the
+// surface distances are measured against every point.
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
-                   const std::string& skeleton_source, const FitArgs& args, Context& ctx);
+                   const std::string& skeleton_source, const FitArgs& args, Context& ctx,
+                   const ScanLeaves* leaves = nullptr);
 
 }  // namespace treerecon::cli

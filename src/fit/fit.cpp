@@ -21,6 +21,9 @@ namespace treerecon {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// A reliable circle "keeps its measured radius" when the swept radius is within this share of
+// it (issue #15's yardstick, fit/reliable_kept in the report).
+constexpr double kKeptTolerance = 0.10;
 
 double median_of(std::vector<double> v) {
   if (v.empty()) return kNaN;
@@ -123,6 +126,14 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
       w.slice.points = plane.size();
     }
   }
+  {
+    // Points well inside the circle (more than 2 inlier bands in from it): bark is a shell, a
+    // clump of twigs or foliage fills its circle (reliable_circle()).
+    const double band = 2.0 * std::max(co.inlier_distance, co.inlier_ratio * fit->radius);
+    std::size_t inside = 0;
+    for (const Eigen::Vector2d& q : plane) inside += (q - fit->center).norm() < fit->radius - band;
+    w.slice.inside_share = plane.empty() ? 0.0 : static_cast<double>(inside) / static_cast<double>(plane.size());
+  }
   w.slice.sampled = true;
   w.slice.direct_radius = fit->radius;
   w.slice.direct_residual = fit->residual;
@@ -145,6 +156,81 @@ std::vector<double> subtree_length(const Skeleton& s) {
     }
   }
   return len;
+}
+
+// Skeleton nodes searched per point for its nearest edge (each node's edge to its parent):
+// enough that the nearest edge is among them wherever the node spacing is even.
+constexpr std::size_t kAxisCandidates = 6;
+// At most this many points feed the axis distances (a fixed stride above it): the medians of a
+// few hundred points per node do not change with more.
+constexpr std::size_t kAxisMaxPoints = 400000;
+
+// FitSlice::axis_radius / axis_points for every node. A point belongs to its nearest skeleton
+// edge, and on it to the nearer end; its distance to the edge counts only when it projects
+// inside the edge (a point past a tip says nothing of the radius there). This is the Voronoi
+// partition of the points by the skeleton (the assignment of Xu et al. 2007, sec. 3.3), and the
+// median distance is the radius of the cylinder that explains those points in L1.
+void axis_distance_radii(const KdTree& cloud_tree, const Skeleton& s, std::vector<FitSlice>& slices) {
+  const std::size_t nn = s.size();
+  if (nn < 2) return;
+  std::vector<Eigen::Vector3f> node_pts(nn);
+  for (std::size_t i = 0; i < nn; ++i) node_pts[i] = s.node(static_cast<int>(i)).position.cast<float>();
+  const KdTree node_tree(node_pts);
+  const std::vector<Eigen::Vector3f>& pts = cloud_tree.points();
+  const std::size_t stride = std::max<std::size_t>(1, pts.size() / kAxisMaxPoints);
+  const std::size_t m = (pts.size() + stride - 1) / stride;
+  std::vector<std::uint32_t> owner(m, std::numeric_limits<std::uint32_t>::max());
+  std::vector<float> dist(m, 0.0f);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m, 1024), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::uint32_t idx[kAxisCandidates];
+    float sq[kAxisCandidates];
+    for (std::size_t q = range.begin(); q < range.end(); ++q) {
+      const Eigen::Vector3f& p = pts[q * stride];
+      const std::size_t k = node_tree.knn(p, kAxisCandidates, idx, sq);
+      float best = std::numeric_limits<float>::infinity();
+      for (std::size_t c = 0; c < k; ++c) {
+        const int j = static_cast<int>(idx[c]);
+        const int pj = s.node(j).parent;
+        if (pj < 0) continue;
+        const Eigen::Vector3f a = node_pts[static_cast<std::size_t>(j)], b = node_pts[static_cast<std::size_t>(pj)];
+        const Eigen::Vector3f d = b - a;
+        const float l2 = d.squaredNorm();
+        const float u = l2 > 0 ? (p - a).dot(d) / l2 : 0.0f;
+        const float e = (a + std::clamp(u, 0.0f, 1.0f) * d - p).norm();
+        if (e < best) {
+          best = e;
+          const bool inside = u >= 0.0f && u <= 1.0f;
+          owner[q] = inside ? static_cast<std::uint32_t>(u < 0.5f ? j : pj) : std::numeric_limits<std::uint32_t>::max();
+          dist[q] = e;
+        }
+      }
+    }
+  });
+  // Bucket by node (counting sort), then one median per node.
+  std::vector<std::size_t> start(nn + 1, 0);
+  for (std::uint32_t o : owner) {
+    if (o < nn) ++start[o + 1];
+  }
+  for (std::size_t i = 0; i < nn; ++i) start[i + 1] += start[i];
+  std::vector<float> bucket(start[nn]);
+  {
+    std::vector<std::size_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t q = 0; q < m; ++q) {
+      if (owner[q] < nn) bucket[fill[owner[q]]++] = dist[q];
+    }
+  }
+  for (std::size_t i = 0; i < nn; ++i) {
+    const auto b = bucket.begin() + static_cast<std::ptrdiff_t>(start[i]);
+    const auto e = bucket.begin() + static_cast<std::ptrdiff_t>(start[i + 1]);
+    slices[i].axis_points = static_cast<std::size_t>(e - b);
+    if (b == e) continue;
+    const auto mid = b + (e - b) / 2;
+    std::nth_element(b, mid, e);
+    slices[i].axis_radius = static_cast<double>(*mid);
+    const auto quarter = b + (e - b) / 4;
+    std::nth_element(b, quarter, mid);
+    slices[i].axis_inner = static_cast<double>(*quarter);
+  }
 }
 
 }  // namespace
@@ -215,6 +301,12 @@ double point_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const E
 }
 
 }  // namespace
+
+bool reliable_circle(const FitSlice& sl, const FitOptions& o, double noise) {
+  return sl.sampled && sl.direct_residual <= o.reliable_residual * sl.direct_radius &&
+         sl.coverage >= o.reliable_coverage && sl.direct_residual <= o.reliable_noise * noise &&
+         sl.inside_share <= o.reliable_inside;
+}
 
 double scan_noise(const Skeleton& skeleton, const std::vector<FitSlice>& slices, const FitOptions& o) {
   auto fits = [&](const FitSlice& sl) {
@@ -331,41 +423,43 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       }
       y[k] = sl.direct_radius;
     }
+    // A reliable sample: the circle fits its points well (mean |r_i - r| at most
+    // reliable_residual x r: the radius is well above the noise) over at least
+    // reliable_coverage of the circle, near the bark's noise.
+    auto reliable = [&](std::size_t k) { return reliable_circle(slice(k), o, noise); };
     // Coherence with the axis' own samples: within the tolerance of the median of the samples up
-    // to `window` nodes away, and at least one of them agrees. A sample with no other sample in
+    // to `window` nodes away, and at least one of them agrees. A reliable sample is judged by the
+    // reliable ones only: on real scans the circles around it are often of foliage, twigs or a
+    // second wall, and their median would outvote the one circle that fits the bark. A reliable
+    // sample with only unreliable ones near it is coherent. A sample with no other sample in
     // its window is isolated (used by the method's rule on axes that are not measured).
     std::vector<std::size_t> coherent, isolated, near_median;
     for (std::size_t k = 0; k < m; ++k) {
       if (!std::isfinite(y[k])) continue;
+      const bool rel = reliable(k);
       std::vector<double> win;
       const std::size_t lo = k >= w ? k - w : 0, hi = std::min(m - 1, k + w);
-      std::size_t agree = 0;
+      std::size_t agree = 0, others = 0;
       for (std::size_t j = lo; j <= hi; ++j) {
         if (!std::isfinite(y[j])) continue;
+        if (j != k) ++others;
+        if (rel && j != k && !reliable(j)) continue;
         win.push_back(y[j]);
         if (j != k && std::abs(y[j] - y[k]) <= o.consistency * y[k]) ++agree;
       }
       const double med = median_of(win);
       if (std::abs(y[k] - med) <= o.consistency * med) near_median.push_back(k);
-      if (win.size() == 1) {
+      if (others == 0) {
         isolated.push_back(k);
         slice(k).verdict = SweepVerdict::Isolated;
         continue;
       }
-      if (std::abs(y[k] - med) <= o.consistency * med && agree > 0) {
+      if (std::abs(y[k] - med) <= o.consistency * med && (agree > 0 || (rel && win.size() == 1))) {
         coherent.push_back(k);
       } else {
         slice(k).verdict = SweepVerdict::Incoherent;
       }
     }
-    // A reliable sample: the circle fits its points well (mean |r_i - r| at most
-    // reliable_residual x r: the radius is well above the noise) over at least
-    // reliable_coverage of the circle.
-    auto reliable = [&](std::size_t k) {
-      const FitSlice& sl = slice(k);
-      return sl.direct_residual <= o.reliable_residual * sl.direct_radius && sl.coverage >= o.reliable_coverage &&
-             sl.direct_residual <= o.reliable_noise * noise;
-    };
     const std::size_t trusted = static_cast<std::size_t>(std::count_if(coherent.begin(), coherent.end(), reliable));
     // An axis with enough reliable coherent samples is measured: judged on its own samples and
     // fitted by the L1 antitone regression. Otherwise (sparse or noisy scans: the circles are
@@ -385,7 +479,10 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       known = near_median;
       known.erase(std::remove_if(known.begin(), known.end(),
                                  [&](std::size_t k) {
-                                   if (!lateral || y[k] <= o.pipe_tolerance * (reliable(k) ? pipe[0] : pipe[k])) return false;
+                                   // A reliable circle is held to its parent's radius only (the pipe model
+                                   // rests on the skeleton's lengths, which real crowns get wrong).
+                                   const double limit = reliable(k) ? (1.0 + o.consistency) * cap : o.pipe_tolerance * pipe[k];
+                                   if (!lateral || y[k] <= limit) return false;
                                    slice(k).verdict = SweepVerdict::AbovePipe;
                                    return true;
                                  }),
@@ -491,20 +588,17 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       if (end + 1 < known.size()) {
         // Past the measurement the circles are mostly of foliage and twigs around the axis (a
         // crown), often as thick as the last measured radius, so the method's clamp either holds
-        // that radius or ratchets down on them. Instead the pipe model from the last measured
-        // node (r^2 proportional to the length carried, Shinozaki et al. 1964) bounds the radius
-        // and the reliable samples below it are kept: the axis tapers as it sheds its laterals.
+        // that radius or ratchets down on them. Only reliable circles (near the bark's noise)
+        // no thicker than the last measured radius are kept there (the same L1 antitone fit);
+        // after the last of them the taper is bounded by the pipe model from it (r^2
+        // proportional to the length carried, Shinozaki et al. 1964) where the points do not
+        // say otherwise (axis distances, below).
         const std::size_t anchor = known[end];
-        // Past it: the pipe model from the last measured node, r_pipe(k) = v_a sqrt(L_k / L_a).
-        // Reliable samples up to pipe_tolerance x it are kept (the same L1 antitone fit), the
-        // radius never exceeds that tolerance over it, and after the last kept sample the
-        // taper is bounded by the pipe model from there. So the pipe model stands in for what
-        // is not measured, and junk circles in a crown cannot hold the last measured radius.
-        std::vector<double> pipe_a(m, 0.0);
-        for (std::size_t k = anchor; k < m; ++k) pipe_a[k] = v[anchor] * std::sqrt(std::clamp(carried_at(k) / carried_at(anchor), 0.0, 1.0));
         std::vector<std::size_t> tail{anchor};
         for (std::size_t k : near_median) {
-          if (k > anchor && reliable(k) && y[k] <= o.pipe_tolerance * pipe_a[k]) tail.push_back(k);
+          // Reliable circles (near the bark's noise) past the measurement are the scan's word on
+          // the radius: kept unless thicker than the measured radius (radii do not grow).
+          if (k > anchor && reliable(k) && y[k] <= (1.0 + o.consistency) * v[anchor]) tail.push_back(k);
         }
         for (std::size_t q = end + 1; q < known.size(); ++q) slice(known[q]).verdict = SweepVerdict::Incoherent;
         known = head;
@@ -516,9 +610,46 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         fill(tail, values, anchor);
         const std::size_t last = tail.back();
         for (std::size_t k = anchor + 1; k < m; ++k) {
-          v[k] = std::min(v[k], o.pipe_tolerance * pipe_a[k]);
           if (k > last) v[k] = std::min({v[k], v[last] * std::sqrt(std::clamp(carried_at(k) / carried_at(last), 0.0, 1.0)), v[k - 1]});
         }
+      }
+    }
+    // Past the last kept circle (or along an axis with none), the pipe model and the taper are
+    // guesses; where the axis still has points, their distances to it say what the scan
+    // supports (FitSlice::axis_radius): smoothed by the window median, non-increasing (the same
+    // L1 antitone fit), at most the last kept radius (a lateral without any: child_ratio x its
+    // parent), then the taper after the last node with points.
+    {
+      const bool any_kept = !known.empty();
+      const std::size_t anchor = any_kept ? *std::max_element(known.begin(), known.end()) : 0;
+      std::vector<std::size_t> ev;
+      for (std::size_t k = any_kept ? anchor + 1 : 0; k < m; ++k) {
+        const FitSlice& sl = slice(k);
+        if (sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
+            sl.axis_inner >= o.axis_shell * sl.axis_radius &&
+            sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
+          ev.push_back(k);
+        }
+      }
+      if (!ev.empty()) {
+        const double upper = std::max(tip, any_kept ? v[anchor] : (lateral ? o.child_ratio * parent_r : INFINITY));
+        std::vector<std::size_t> list;
+        std::vector<double> values;
+        if (any_kept) {
+          list.push_back(anchor);
+          values.push_back(v[anchor]);
+        }
+        for (std::size_t q = 0; q < ev.size(); ++q) {
+          std::vector<double> win;
+          for (std::size_t j : ev) {
+            if ((j > ev[q] ? j - ev[q] : ev[q] - j) <= w) win.push_back(slice(j).axis_radius);
+          }
+          list.push_back(ev[q]);
+          values.push_back(std::clamp(median_of(win), tip, upper));
+        }
+        values = antitone_l1(values);
+        fill(list, values, any_kept ? anchor : 0);
+        for (std::size_t k = any_kept ? anchor + 1 : 0; k < m; ++k) slice(k).added = false;
       }
     }
     for (std::size_t k : known) {
@@ -625,6 +756,10 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
                                        " skeleton nodes (no branch surface near the skeleton: is " + skeleton_source +
                                        " from this cloud, in the same units?)");
   }
+  {
+    auto st = report.stage("fit/axis_distances");
+    axis_distance_radii(tree, local, res.slices);
+  }
   Skeleton swept;
   {
     auto st = report.stage("fit/sweeping");
@@ -681,6 +816,9 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     for (std::size_t i : redo) {
       // Keep the first circle when the normal cut finds none (too few points on the new plane).
       if (work[i].slice.sampled || !res.slices[i].sampled) {
+        work[i].slice.axis_radius = res.slices[i].axis_radius;
+        work[i].slice.axis_points = res.slices[i].axis_points;
+        work[i].slice.axis_inner = res.slices[i].axis_inner;
         res.slices[i] = work[i].slice;
       } else {
         work[i].rho.swap(first_rho[i]);
@@ -715,6 +853,10 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     ++st.sampled;
     st.consistent += s.consistent;
     st.kept += s.consistent && std::abs(s.swept_radius - s.direct_radius) <= 0.05 * s.direct_radius;
+    if (reliable_circle(s, o, res.noise)) {
+      ++st.reliable;
+      st.reliable_kept += std::abs(s.swept_radius - s.direct_radius) <= kKeptTolerance * s.direct_radius;
+    }
     // A slice inside another branch's tube cut that branch: neither radius of its own node
     // describes its points, so it is left out of both tables (counted in fit/verdict/).
     if (s.verdict == SweepVerdict::InsideBranch) continue;
@@ -810,6 +952,9 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/sampled", st.sampled);
   report.set("fit/consistent", st.consistent);
   report.set("fit/kept", st.kept);
+  report.set("fit/reliable", st.reliable);
+  report.set("fit/reliable_kept", st.reliable_kept);
+  report.set("fit/reliable_kept_share", st.reliable > 0 ? static_cast<double>(st.reliable_kept) / static_cast<double>(st.reliable) : 0.0);
   report.set("fit/axes", st.axes);
   report.set("fit/added_axes", st.added_axes);
   report.set("fit/slice_half_width", fit.slice_half_width);

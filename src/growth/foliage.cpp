@@ -112,6 +112,18 @@ std::vector<std::uint8_t> leaf_texture_png(int size) {
   return png::encode(rgba.data(), size, size, 4);
 }
 
+Material leaf_material() {
+  Material m;
+  m.name = "leaves";
+  m.base_color = {1, 1, 1, 1};
+  m.roughness = 0.7f;
+  m.double_sided = true;
+  m.alpha = Material::Alpha::Mask;
+  m.alpha_cutoff = 0.5f;
+  m.base_color_png = leaf_texture_png(128);
+  return m;
+}
+
 Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season season, Rng& rng) {
   Mesh mesh;
   mesh.name = "leaves";
@@ -132,15 +144,7 @@ Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season seas
     tips[static_cast<std::size_t>(*it)] = t;
   }
 
-  Material m;
-  m.name = "leaves";
-  m.base_color = {1, 1, 1, 1};
-  m.roughness = 0.7f;
-  m.double_sided = true;
-  m.alpha = Material::Alpha::Mask;
-  m.alpha_cutoff = 0.5f;
-  m.base_color_png = leaf_texture_png(128);
-  mesh.materials.push_back(std::move(m));
+  mesh.materials.push_back(leaf_material());
 
   const bool clip = static_cast<bool>(o.clip_distance);
   auto outside = [&](const Eigen::Vector3d& p) { return o.clip_distance(p) > 0.0; };

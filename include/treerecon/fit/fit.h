@@ -49,7 +49,19 @@ struct FitOptions {
   // through foliage or a clump of twigs can be within 20 % of a large radius, never near the
   // noise of bark.
   double reliable_noise = 4.0;
+  // ... and at most this share of the slab's points well inside the circle: bark is a shell; on
+  // noisy drone and airborne scans a clump of twigs fills a circle that fits within 20 % of a
+  // large radius (pytreedb_oak_uls_leafoff: 672 such crown circles, 25-30 cm).
+  double reliable_inside = 0.15;
   double pipe_tolerance = 1.5;
+  // Past the last kept circle, a node whose edges own at least this many points takes its radius
+  // from their distances to the axis (FitSlice::axis_radius) instead of the pipe model or the
+  // taper.
+  std::size_t min_axis_points = 5;
+  // ... when the points form a shell around the axis: their lower quartile distance at least
+  // axis_shell x the median (bark with noise well below the radius: ~0.9; a clump of twigs or
+  // foliage filling a disc: 0.64-0.71, which says nothing of a branch radius).
+  double axis_shell = 0.75;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)
@@ -80,9 +92,16 @@ struct FitSlice {
   double direct_residual = std::numeric_limits<double>::quiet_NaN();  // mean |r_i - r_p|
   double swept_residual = std::numeric_limits<double>::quiet_NaN();
   double coverage = 0.0;      // share of the circle covered by inliers
+  double inside_share = 0.0;  // share of the slab's points well inside the circle (a filled clump)
   std::size_t points = 0;     // points in the slab (before RANSAC)
   std::size_t inliers = 0;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // fitted centre (or the node)
+  // The points nearest to this node's edges (each point goes to its nearest skeleton edge, then
+  // to the nearer end): the median of their distances to the axis, and their count. What the
+  // scan says of the radius where no circle fits (partial arcs, sparse or noisy data).
+  double axis_radius = std::numeric_limits<double>::quiet_NaN();
+  double axis_inner = std::numeric_limits<double>::quiet_NaN();  // their lower quartile
+  std::size_t axis_points = 0;
 };
 
 struct ResidualStats {
@@ -95,6 +114,9 @@ struct FitStats {
   ResidualStats branch_direct, branch_swept;  // over branches with a sampled slice (branch = axis mean)
   std::vector<double> branch_mean_direct, branch_mean_swept;  // per axis (NaN when unsampled)
   std::size_t nodes = 0, sampled = 0, consistent = 0, kept = 0, added_axes = 0, axes = 0;
+  // Slices with a reliable circle (reliable_circle()), and of those the ones whose swept radius
+  // is within 10 % of the measured one.
+  std::size_t reliable = 0, reliable_kept = 0;
   double seconds_sampling = 0, seconds_sweeping = 0;
 };
 
@@ -122,6 +144,10 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
 // lowest fifth (at least 5) whose circle fits within reliable_residual x r over
 // reliable_coverage of the ring; all such slices when the stem has none; infinity when none.
 double scan_noise(const Skeleton& skeleton, const std::vector<FitSlice>& slices, const FitOptions& options);
+
+// A circle the sweep trusts: it fits (mean residual at most reliable_residual x r) over at least
+// reliable_coverage of the ring, within reliable_noise x the scan's noise.
+bool reliable_circle(const FitSlice& slice, const FitOptions& options, double noise);
 
 ResidualStats residual_stats(std::vector<double> values);
 

@@ -49,6 +49,10 @@ struct SeasonLook {
 };
 SeasonLook season_look(Season s);
 
+// The leaf cards' material: "leaves", double-sided, alpha mask, leaf_texture_png(128), white base
+// colour (the vertex colours tint it).
+Material leaf_material();
+
 // Leaf cards for a skeleton (Y up). Material "leaves" (double-sided, alpha mask, texture from
 // leaf_texture_png()), per-vertex colours, UVs (u across, v from stem 0 to tip 1), normals.
 // Winter returns an empty mesh (no materials). Deterministic in `rng`.

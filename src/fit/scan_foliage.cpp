@@ -1,0 +1,151 @@
+// Leaf cards at the scan's leaf points (scan_foliage.h).
+#include "treerecon/fit/scan_foliage.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <unordered_map>
+
+#include <Eigen/Eigenvalues>
+
+#include "treerecon/cloud/filters.h"
+#include "treerecon/cloud/kd_tree.h"
+#include "treerecon/core/random.h"
+
+namespace treerecon {
+
+namespace {
+
+// A card is about this many leaf-point spacings long: cells then hold a dozen points or so,
+// enough for a plane, and a card's corners stay within a few spacings of the points.
+constexpr double kCellSpacings = 4.0;
+
+std::uint8_t lerp8(std::uint8_t a, std::uint8_t b, double t) {
+  return static_cast<std::uint8_t>(std::clamp(std::lround(a + (b - a) * t), 0L, 255L));
+}
+
+struct Cell {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  std::size_t count = 0;
+  std::int64_t key = 0;
+};
+
+std::int64_t cell_key(const Eigen::Vector3f& p, float inv) {
+  // 21 bits per axis: +-1e6 cells, far beyond one tree (positions are relative to the origin).
+  constexpr std::int64_t kHalf = 1 << 20;
+  auto c = [&](float x) { return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(x * inv)) + kHalf, 0, 2 * kHalf - 1); };
+  return c(p.x()) << 42 | c(p.y()) << 21 | c(p.z());
+}
+
+}  // namespace
+
+ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf, const ScanFoliageOptions& o) {
+  ScanFoliage out;
+  out.mesh.name = "leaves";
+  out.mesh.origin = cloud.origin();
+  out.mesh.up = cloud.up();
+  const SeasonLook look = season_look(o.season);
+  if (o.season == Season::Winter || leaf.size() != cloud.size()) return out;
+  std::vector<Eigen::Vector3f> pts;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (leaf[i] && cloud.positions()[i].allFinite()) pts.push_back(cloud.positions()[i]);
+  }
+  if (pts.size() < o.min_points) return out;
+  double size = o.leaf_size;
+  if (!(size > 0)) {
+    const KdTree tree(pts);
+    size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
+  }
+  out.leaf_size = size;
+  // Cells in first-seen order of a sorted key list, so the result does not depend on hashing.
+  const float inv = static_cast<float>(1.0 / size);
+  std::unordered_map<std::int64_t, std::size_t> index;
+  std::vector<Cell> cells;
+  for (const Eigen::Vector3f& pf : pts) {
+    const std::int64_t key = cell_key(pf, inv);
+    auto [it, added] = index.try_emplace(key, cells.size());
+    if (added) {
+      cells.emplace_back();
+      cells.back().key = key;
+    }
+    Cell& c = cells[it->second];
+    const Eigen::Vector3d p = pf.cast<double>();
+    c.sum += p;
+    c.outer += p * p.transpose();
+    ++c.count;
+  }
+  std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.key < b.key; });
+  out.cells = cells.size();
+  Rng rng(o.seed);
+  // Cards in a random order (so a prefix is an even thinning, thin_cards), each cell kept with the
+  // season's density.
+  std::vector<std::size_t> order(cells.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  for (std::size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
+  const double keep = std::clamp(look.density * o.density_scale, 0.0, 1.0);
+  Mesh& mesh = out.mesh;
+  mesh.materials.push_back(leaf_material());
+  for (std::size_t ci : order) {
+    const Cell& c = cells[ci];
+    const double draw = rng.uniform(), tint = rng.uniform(), shade = rng.uniform(0.9, 1.05), twist = rng.uniform(-0.3, 0.3);
+    if (c.count < o.min_points || draw >= keep) continue;
+    const double n = static_cast<double>(c.count);
+    const Eigen::Vector3d centre = c.sum / n;
+    const Eigen::Matrix3d cov = c.outer / n - centre * centre.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    Eigen::Vector3d along = eig.eigenvectors().col(2), normal = eig.eigenvectors().col(0);
+    if (!along.allFinite() || !normal.allFinite() || along.norm() < 0.5) {
+      along = Eigen::Vector3d::UnitX();
+      normal = Eigen::Vector3d::UnitY();
+    }
+    // A little twist about the normal so a crown of cards does not show the grid's directions.
+    along = Eigen::AngleAxisd(twist, normal) * along;
+    const Eigen::Vector3d side = normal.cross(along).normalized();
+    const double len = size, wid = size / o.leaf_aspect;
+    const Eigen::Vector3d base = centre - 0.5 * len * along, tip = centre + 0.5 * len * along;
+    const Eigen::Vector3d half = 0.5 * wid * side;
+    Rgba8 col{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      col[k] = static_cast<std::uint8_t>(std::clamp(std::lround(lerp8(look.color_a[k], look.color_b[k], tint) * shade), 0L, 255L));
+    }
+    col[3] = 255;
+    const auto b = static_cast<std::uint32_t>(mesh.positions.size());
+    for (const Eigen::Vector3d& p : {Eigen::Vector3d(base - half), Eigen::Vector3d(base + half),
+                                     Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half)}) {
+      mesh.positions.push_back(p.cast<float>());
+      mesh.normals.push_back(normal.cast<float>());
+      mesh.colors.push_back(col);
+    }
+    mesh.uvs.insert(mesh.uvs.end(), {Eigen::Vector2f(0, 0), Eigen::Vector2f(1, 0), Eigen::Vector2f(1, 1),
+                                     Eigen::Vector2f(0, 1)});
+    mesh.indices.insert(mesh.indices.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+    ++out.cards;
+  }
+  if (mesh.indices.empty()) {
+    mesh.materials.clear();
+  } else {
+    mesh.submeshes.push_back({0, 0, static_cast<std::uint32_t>(mesh.indices.size())});
+  }
+  return out;
+}
+
+Mesh thin_cards(const Mesh& foliage, double share) {
+  Mesh out = foliage;
+  const std::size_t cards = foliage.indices.size() / 6;
+  const std::size_t keep = static_cast<std::size_t>(std::llround(std::clamp(share, 0.0, 1.0) * static_cast<double>(cards)));
+  out.positions.resize(std::min(out.positions.size(), 4 * keep));
+  if (!out.normals.empty()) out.normals.resize(out.positions.size());
+  if (!out.uvs.empty()) out.uvs.resize(out.positions.size());
+  if (!out.colors.empty()) out.colors.resize(out.positions.size());
+  out.indices.resize(6 * keep);
+  out.submeshes.clear();
+  if (out.indices.empty()) {
+    out.materials.clear();
+  } else {
+    out.submeshes.push_back({0, 0, static_cast<std::uint32_t>(out.indices.size())});
+  }
+  return out;
+}
+
+}  // namespace treerecon

@@ -1,0 +1,192 @@
+// Known answers for what real scans do to cross-sections (issue #15): a one-sided arc, a doubled
+// wall from two misregistered passes, leaves inside the slab, centimetre noise, and a branch
+// whose points fit no circle. Each fixture is a cylinder of known radius; the fitted skeleton
+// must keep (or recover) that radius.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "treerecon/core/random.h"
+#include "treerecon/fit/fit.h"
+#include "treerecon/fit/scan_foliage.h"
+
+namespace treerecon {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+struct Surface {
+  double radius = 0.1;
+  double length = 2.0;
+  double density = 3000;       // points per m^2 of the full surface
+  double noise = 0.003;        // Gaussian, per coordinate
+  double arc = 2 * kPi;        // angular extent seen by the scanner, centred on +x
+  double wall_offset = 0.0;    // > 0: a second copy of the surface, this much farther out
+  double tilt = 0.0;           // axis tilt from z (radians, about y)
+};
+
+Eigen::Vector3d axis_dir(const Surface& s) { return Eigen::Vector3d(std::sin(s.tilt), 0, std::cos(s.tilt)); }
+
+void add_surface(PointCloud& c, Rng& rng, const Surface& s) {
+  const Eigen::Vector3d d = axis_dir(s);
+  const Eigen::Vector3d u = Eigen::Vector3d::UnitY().cross(d).normalized(), v = d.cross(u);
+  const int n = static_cast<int>(s.arc * s.radius * s.length * s.density);
+  for (int wall = 0; wall < (s.wall_offset > 0 ? 2 : 1); ++wall) {
+    const double r = s.radius + wall * s.wall_offset;
+    for (int i = 0; i < n; ++i) {
+      const double t = rng.uniform(0.0, s.length), phi = rng.uniform(-0.5 * s.arc, 0.5 * s.arc);
+      const Eigen::Vector3d p = t * d + r * (std::cos(phi) * u + std::sin(phi) * v);
+      c.add_world(p + Eigen::Vector3d(rng.normal(0, s.noise), rng.normal(0, s.noise), rng.normal(0, s.noise)));
+    }
+  }
+}
+
+Skeleton straight_skeleton(const Surface& s, double step = 0.05, const Eigen::Vector3d& offset = Eigen::Vector3d::Zero()) {
+  Skeleton sk;
+  int prev = -1;
+  const int n = static_cast<int>(std::lround(s.length / step));
+  for (int i = 0; i <= n; ++i) prev = sk.add_node(offset + (i * step) * axis_dir(s), 0, prev);
+  return sk;
+}
+
+// Median swept radius over the middle 80 % of the nodes (the ends taper).
+double middle_radius(const FitResult& fit) {
+  std::vector<double> r;
+  const std::size_t n = fit.skeleton.size();
+  for (std::size_t i = n / 10; i < n - n / 10; ++i) r.push_back(fit.skeleton.node(static_cast<int>(i)).radius);
+  std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+  return r[r.size() / 2];
+}
+
+FitResult fit(const PointCloud& cloud, const Skeleton& sk) {
+  Report report;
+  return fit_skeleton(cloud, sk, FitOptions{}, Progress::silent(), report);
+}
+
+TEST(RealData, OneSidedArcKeepsItsRadius) {
+  // A scanner on one side sees 140 degrees of a 12 cm trunk: the circles cover too little of the
+  // ring to be "reliable", but they and the points say 12 cm; the pipe model must not replace it.
+  Rng rng(11);
+  Surface s;
+  s.radius = 0.12;
+  s.arc = 140.0 * kPi / 180.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const FitResult f = fit(cloud, straight_skeleton(s));
+  EXPECT_NEAR(middle_radius(f), 0.12, 0.012);
+}
+
+TEST(RealData, OneSidedArcWithTheSkeletonOnTheScannedSide) {
+  // Graph skeletons of one-sided scans run near the scanned surface (the centroid of an arc):
+  // 6 cm off the axis of a 12 cm trunk. The circles recentre the nodes; the radius stays right.
+  Rng rng(12);
+  Surface s;
+  s.radius = 0.12;
+  s.arc = 140.0 * kPi / 180.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
+  const FitResult f = fit(cloud, straight_skeleton(s, 0.05, 0.06 * towards_scan));
+  EXPECT_NEAR(middle_radius(f), 0.12, 0.018);
+}
+
+TEST(RealData, DoubledWallReadsBetweenTheTwoPasses) {
+  // Two passes misregistered by 2 cm: two concentric walls, 10 and 12 cm. The radius lies between
+  // them (not the pipe model, not 4 mm).
+  Rng rng(13);
+  Surface s;
+  s.radius = 0.10;
+  s.wall_offset = 0.02;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const double r = middle_radius(fit(cloud, straight_skeleton(s)));
+  EXPECT_GE(r, 0.095);
+  EXPECT_LE(r, 0.125);
+}
+
+TEST(RealData, LeavesInTheSlabDoNotInflateTheRadius) {
+  // An 8 cm branch inside a cloud of leaves: 40 % extra points scattered uniformly in a shell up
+  // to 35 cm from the axis.
+  Rng rng(14);
+  Surface s;
+  s.radius = 0.08;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const std::size_t bark = cloud.size();
+  for (std::size_t i = 0; i < bark * 2 / 5; ++i) {
+    const double rr = rng.uniform(s.radius + 0.03, 0.35), phi = rng.uniform(0.0, 2 * kPi), z = rng.uniform(0.0, s.length);
+    cloud.add_world({rr * std::cos(phi), rr * std::sin(phi), z});
+  }
+  EXPECT_NEAR(middle_radius(fit(cloud, straight_skeleton(s))), 0.08, 0.008);
+}
+
+TEST(RealData, CentimetreNoiseOnATrunk) {
+  // Drone and airborne laser: 2.5 cm of noise on a 20 cm trunk, sparse.
+  Rng rng(15);
+  Surface s;
+  s.radius = 0.20;
+  s.noise = 0.025;
+  s.density = 400;
+  s.length = 4.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  EXPECT_NEAR(middle_radius(fit(cloud, straight_skeleton(s, 0.1))), 0.20, 0.03);
+}
+
+TEST(RealData, ABranchWithoutCirclesStaysOnItsPoints) {
+  // A 4 cm branch seen over a 60 degree arc (too short for a circle) from a skeleton on its
+  // axis: no cross-section is sampled, and the radius comes from the points' distances to the
+  // axis instead of the 4 mm default (or the pipe model).
+  Rng rng(16);
+  Surface s;
+  s.radius = 0.04;
+  s.arc = 60.0 * kPi / 180.0;
+  s.density = 6000;
+  s.tilt = 0.6;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const FitResult f = fit(cloud, straight_skeleton(s));
+  EXPECT_NEAR(middle_radius(f), 0.04, 0.006);
+}
+
+TEST(ScanFoliage, CardsLieInTheLeafPointsPlanes) {
+  // Leaves: 200 flat patches (5 cm, random orientation) of 20 points each. Every card's centre
+  // lies near a leaf's points.
+  Rng rng(17);
+  PointCloud cloud;
+  for (int leaf = 0; leaf < 200; ++leaf) {
+    const Eigen::Vector3d c(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(2, 5));
+    const Eigen::Vector3d n = Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const Eigen::Vector3d a = n.unitOrthogonal(), b = n.cross(a);
+    for (int i = 0; i < 20; ++i) cloud.add_world(c + rng.uniform(-0.025, 0.025) * a + rng.uniform(-0.025, 0.025) * b);
+  }
+  const std::vector<bool> leaf(cloud.size(), true);
+  ScanFoliageOptions o;
+  o.leaf_size = 0.05;
+  const ScanFoliage f = scan_foliage(cloud, leaf, o);
+  ASSERT_GT(f.cards, 150u);
+  ASSERT_EQ(f.mesh.materials.size(), 1u);
+  EXPECT_EQ(f.mesh.materials[0].name, "leaves");
+  EXPECT_EQ(f.mesh.triangle_count(), 2 * f.cards);
+  // Winter: bare.
+  o.season = Season::Winter;
+  EXPECT_EQ(scan_foliage(cloud, leaf, o).cards, 0u);
+  // Same seed, same cards; half the cards for LOD.
+  o.season = Season::Summer;
+  const ScanFoliage g = scan_foliage(cloud, leaf, o);
+  EXPECT_EQ(g.mesh.positions, f.mesh.positions);
+  EXPECT_EQ(thin_cards(g.mesh, 0.5).triangle_count(), 2 * ((g.cards + 1) / 2));
+  // Every card vertex is within a card length of some leaf point.
+  for (std::size_t v = 0; v < f.mesh.positions.size(); v += 4) {
+    const Eigen::Vector3d centre =
+        0.25 * (f.mesh.positions[v] + f.mesh.positions[v + 1] + f.mesh.positions[v + 2] + f.mesh.positions[v + 3]).cast<double>() +
+        f.mesh.origin;
+    double best = INFINITY;
+    for (std::size_t i = 0; i < cloud.size(); ++i) best = std::min(best, (cloud.world(i) - centre).norm());
+    EXPECT_LT(best, 0.03) << "card " << v / 4;
+  }
+}
+
+}  // namespace
+}  // namespace treerecon
