@@ -218,6 +218,8 @@ def draw_picture(path, name, points, V, F, up, up_note, caption, metres=True, si
         views = [("front (X right, Z up)", 0, 2), ("side (Y right, Z up)", 1, 2)]
     else:
         views = [("front (X right, Y up)", 0, 1), ("side (Z right, Y up)", 2, 1)]
+    if up_note != "Z up":
+        views[1] = (views[1][0][:-1] + ": " + up_note.split(" ", 2)[-1].strip("()") + ")", views[1][1], views[1][2])
     # Frame: the points' extent (0.2-99.8 %), widened a little; model parts far outside are cut.
     lo = np.percentile(points, 0.2, axis=0)
     hi = np.percentile(points, 99.8, axis=0)
@@ -228,6 +230,7 @@ def draw_picture(path, name, points, V, F, up, up_note, caption, metres=True, si
     scale = min(min(avail_w / max(hi[a] - lo[a], 1e-9), avail_h / max(hi[b] - lo[b], 1e-9)) for _, a, b in views)
     img = np.full((H, W, 3), 255, np.uint8)
     model_colour = np.array([40, 120, 235], np.float32)   # BGR orange
+    MODEL_ALPHA, OUTLINE = 0.5, (20, 70, 150)
     for i, (label, a, b) in enumerate(views):
         x0 = i * pw + side_margin + (avail_w - (hi[a] - lo[a]) * scale) / 2
         y0 = top_margin + avail_h - (avail_h - (hi[b] - lo[b]) * scale) / 2  # ground line
@@ -242,9 +245,11 @@ def draw_picture(path, name, points, V, F, up, up_note, caption, metres=True, si
         ok = (q[:, 0] >= 0) & (q[:, 0] < pw) & (q[:, 1] >= 0) & (q[:, 1] < H)
         count = np.zeros((H, pw), np.int32)
         np.add.at(count, (q[ok, 1], q[ok, 0]), 1)
-        grey = np.where(count > 0, np.clip(150 - 25 * (count - 1), 40, 150), 255).astype(np.uint8)
-        panel[:] = np.minimum(panel, grey[:, :, None])
-        # Model: every triangle filled into one coverage mask, blended over the points, outlined.
+        dot = 1 if len(points) > 30000 else 2 if len(points) > 3000 else 3   # sparse clouds: bigger dots
+        if dot > 1:
+            count = cv2.boxFilter(count.astype(np.float32), -1, (dot, dot), normalize=False).round().astype(np.int32)
+        # Model first: every triangle filled into one coverage mask, blended over white, outlined
+        # after the points; then the points over it, so they show inside the model as well.
         if len(F):
             T = px(V)[F]                                      # (n, 3, 2)
             T[:, :, 0] -= i * pw
@@ -256,16 +261,23 @@ def draw_picture(path, name, points, V, F, up, up_note, caption, metres=True, si
             for t in T:
                 cv2.fillConvexPoly(mask, t, 255, cv2.LINE_8, 2)
             m = mask > 0
-            blend = panel[m].astype(np.float32) * 0.45 + model_colour * 0.55
+            blend = panel[m].astype(np.float32) * (1 - MODEL_ALPHA) + model_colour * MODEL_ALPHA
             panel[m] = blend.astype(np.uint8)
+        else:
+            mask = None
+        # Points: a dark dot, more opaque where more points fall on one pixel.
+        alpha = np.where(count > 0, np.clip(0.5 + 0.15 * (count - 1), 0, 0.9), 0.0)[:, :, None]
+        panel[:] = (panel.astype(np.float32) * (1 - alpha) + 35.0 * alpha).astype(np.uint8)
+        if mask is not None:
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-            cv2.drawContours(panel, contours, -1, (20, 70, 150), 1, cv2.LINE_AA)
+            cv2.drawContours(panel, contours, -1, OUTLINE, 1, cv2.LINE_AA)
         put(panel, label, (side_margin, top_margin - 10), 0.45, (60, 60, 60))
         if i == 1:
             cv2.line(panel, (0, top_margin - 4), (0, H - 8), (200, 200, 200), 1)
     # Title, scale bar, legend.
     put(img, name, (side_margin, 20), 0.6, (0, 0, 0), 1)
-    put(img, caption, (side_margin + 12 + 11 * len(name), 20), 0.42, (60, 60, 60))
+    (tw, _), _ = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, 0.6, 1)
+    put(img, caption, (side_margin + tw + 12, 20), 0.42, (60, 60, 60))
     step = nice_step(0.18 * pw / scale)
     bar = int(round(step * scale))
     yb = H - 16
@@ -277,18 +289,19 @@ def draw_picture(path, name, points, V, F, up, up_note, caption, metres=True, si
     lx = pw + side_margin
     cv2.rectangle(img, (lx, yb - 6), (lx + 12, yb + 6), (90, 90, 90), -1)
     put(img, "points", (lx + 18, yb + 5), 0.42)
-    cv2.rectangle(img, (lx + 90, yb - 6), (lx + 102, yb + 6), tuple(int(c) for c in model_colour * 0.55 + 255 * 0.45), -1)
-    cv2.rectangle(img, (lx + 90, yb - 6), (lx + 102, yb + 6), (20, 70, 150), 1)
+    cv2.rectangle(img, (lx + 90, yb - 6), (lx + 102, yb + 6),
+                  tuple(int(c) for c in model_colour * MODEL_ALPHA + 255 * (1 - MODEL_ALPHA)), -1)
+    cv2.rectangle(img, (lx + 90, yb - 6), (lx + 102, yb + 6), OUTLINE, 1)
     put(img, "model (treerecon cloud, defaults)", (lx + 108, yb + 5), 0.42)
-    put(img, up_note, (W - 8 - 8 * len(up_note), top_margin - 10 - 16), 0.38, (90, 90, 90))
     return write_small_png(path, img)
 
 
 def write_small_png(path, img, limit=150_000):
     """PNG, compression 9; coarser colour levels until it fits the size limit."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    for levels in (0, 32, 16, 8):
-        q = img if levels == 0 else ((img.astype(np.int32) // levels) * levels + levels // 2).clip(0, 255).astype(np.uint8)
+    for levels in (0, 32, 16, 8):   # colour values per channel (0: all 256); white stays white
+        step = 255.0 / (levels - 1) if levels else 1.0
+        q = img if levels == 0 else (np.round(img / step) * step).clip(0, 255).astype(np.uint8)
         ok, buf = cv2.imencode(".png", q, [cv2.IMWRITE_PNG_COMPRESSION, 9])
         if ok and (len(buf) <= limit or levels == 8):
             with open(path, "wb") as f:
@@ -335,7 +348,7 @@ def main():
     by_name = {r["name"]: r for r in runs}
 
     rows = []
-    for r in runs:
+    for r in sorted(runs, key=lambda r: r["name"]):
         name = r["name"]
         rep = read_json(os.path.join(a.out, f"{name}_report.json"))
         md = read_json(os.path.join(a.out, f"{name}_meshdist.json"))
@@ -382,7 +395,7 @@ def main():
         V, F = read_mesh(obj)
         up, note = up_axis(pts, d["rep"])
         d["up"] = note
-        cap = (f"{len(pts):,} points, {len(F):,} triangles; mean point→model {fmt(d['mean_cm'], 1)} cm, "
+        cap = (f"{len(pts):,} points, {len(F):,} triangles; mean point->model {fmt(d['mean_cm'], 1)} cm, "
                f"{fmt(None if d['within2'] is None else 100 * d['within2'], 0)} % within 2 cm")
         out_png = os.path.join(pic_dir, d["name"] + ".png")
         # treerecon takes coordinates as metres; when it warned that they may not be, say "cloud units".
@@ -483,7 +496,7 @@ def main():
             L.append(f"| {d['name']} | {why} | | | | | | | | | |")
             continue
         sampled, kept, nodes = get(m, "fit/sampled"), get(m, "fit/kept"), get(m, "fit/nodes")
-        share = f"{kept} ({100 * kept / sampled:.0f} %)" if sampled else f"{kept}"
+        share = f"{kept} ({100 * kept / sampled:.1f} %)" if sampled else f"{kept}"
         verd = get(m, "fit/verdict", {}) or {}
         vtxt = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in verd.items() if v)
         dm, sm = d["res_direct"], d["res_swept"]
@@ -497,18 +510,30 @@ def main():
 
     L.append("## Where the time goes")
     L.append("")
+    # Top-level stages; a group reported only by its parts (skeleton/prepare, skeleton/graph, ...)
+    # gets the sum of its parts.
+    def top_stages(rep):
+        st = (rep or {}).get("stages", [])
+        tops = {s["name"] for s in st if "/" not in s["name"]}
+        out = {}
+        for s in st:
+            head = s["name"].split("/", 1)[0]
+            if s["name"] == head or head not in tops:
+                out[head] = out.get(head, 0.0) + s["seconds"]
+        return out
     stage_names = []
     for d in rows:
-        for s in (d["rep"] or {}).get("stages", []):
-            if "/" not in s["name"] and s["name"] not in stage_names:
-                stage_names.append(s["name"])
-    L.append("Stage seconds from the `--report` run (not the timed run); CPU = user + system of the timed run; "
+        for n in top_stages(d["rep"]):
+            if n not in stage_names:
+                stage_names.append(n)
+    L.append("Stage seconds from the `--report` run (not the timed run: `--report` adds the `eval` stage, the "
+             "program's own point/surface distances); `skeleton` = the sum of its parts; CPU = user + system of the timed run; "
              "load = 1-minute load average when the timed run started.")
     L.append("")
     L.append("| cloud | " + " | ".join(stage_names) + " | report total s | timed wall s | CPU s | load |")
     L.append("|---|" + "---|" * (len(stage_names) + 4))
     for d in rows:
-        st = {s["name"]: s["seconds"] for s in (d["rep"] or {}).get("stages", [])}
+        st = top_stages(d["rep"])
         cpu = None
         if d["ok"] and num(d["run"]["user_s"]) is not None:
             cpu = num(d["run"]["user_s"]) + (num(d["run"]["sys_s"]) or 0)
