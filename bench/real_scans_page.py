@@ -482,7 +482,8 @@ def main():
 
     L.append("## The fit, from `--report`")
     L.append("")
-    L.append("Cross-sections: `fit/sampled` of `fit/nodes` skeleton nodes were cut; kept = `fit/kept` / `fit/sampled`. "
+    L.append("Cross-sections: `fit/sampled` of `fit/nodes` skeleton nodes were cut; kept = `fit/kept` / `fit/sampled` (`fit/kept`: consistent cross-sections whose final radius is within 5 % of "
+             "their own circle's, not the same count as the verdict `kept`). "
              "Verdicts: `fit/verdict/*` (non-zero ones). Residuals: median per-slice |r_i − r_p| in mm, direct "
              f"(the circle fitted to the slice) and swept (the final radius); target ratio ≤ {RESIDUAL_RATIO:g}. "
              "Volume, height and DBH: `qsm/*`.")
