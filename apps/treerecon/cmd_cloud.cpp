@@ -8,7 +8,10 @@
 #include "command.h"
 #include "fit_common.h"
 #include "treerecon/cloud/clean.h"
+#include "treerecon/cloud/wood_leaf.h"
 #include "treerecon/core/error.h"
+#include "treerecon/core/file.h"
+#include "treerecon/io/point_cloud_io.h"
 #include "treerecon/io/skeleton_io.h"
 #include "treerecon/skeleton/skeletonize.h"
 
@@ -17,7 +20,7 @@ namespace treerecon::cli {
 namespace {
 
 struct CloudArgs {
-  std::string input, second, method = "graph", root;
+  std::string input, second, method = "graph", root, classes_out;
   FitArgs fit;
 };
 
@@ -58,9 +61,14 @@ static const bool registered = register_command(
       sub.add_option("--method", a->method, "Skeleton method: graph (default) or l1 (docs/skeleton.md)")
           ->check(CLI::IsMember({"l1", "graph"}));
       sub.add_option("--root", a->root, "Root point X,Y,Z in the cloud's coordinates (default: lowest trunk point)");
+      sub.add_option("--classes-out", a->classes_out,
+                     "Write the cleaned cloud with a per-point class (0 wood, 1 leaf) as .ply (docs/wood-leaf.md)");
       add_fit_options(sub, a->fit);
       return [a](Context& ctx) {
         check_fit_args(a->fit);
+        if (!a->classes_out.empty() && file_extension(a->classes_out) != "ply") {
+          throw InputError(a->classes_out, "--classes-out is written as .ply");
+        }
         SkeletonOptions so;
         so.method = parse_skeleton_method(a->method);
         so.seed = a->fit.seed;
@@ -74,8 +82,21 @@ static const bool registered = register_command(
         CleanOptions co;
         co.seed = a->fit.seed;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
+        std::optional<WoodLeafResult> classes;
+        if (!a->classes_out.empty()) {
+          auto s = ctx.report.stage("classify");
+          WoodLeafOptions wo;
+          wo.seed = a->fit.seed;
+          classes = classify_wood_leaf(clean, wo, ctx.progress);
+          ctx.report.set("classes/wood", classes->wood);
+          ctx.report.set("classes/leaf", classes->leaf);
+        }
         const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
         fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx);
+        if (classes) {
+          auto s = ctx.report.stage("write classes");
+          write_classified_point_cloud(a->classes_out, clean, classes->classes);
+        }
       };
     });
 

@@ -166,7 +166,10 @@ PointCloud parse_ply_point_cloud(const std::uint8_t* data, std::size_t size, con
   return cloud;
 }
 
-void write_ply_point_cloud(const std::string& path, const PointCloud& cloud) {
+void write_ply_point_cloud(const std::string& path, const PointCloud& cloud, const std::vector<std::uint8_t>* classes) {
+  if (classes && classes->size() != cloud.size()) {
+    throw InputError(path, std::to_string(classes->size()) + " classes for " + std::to_string(cloud.size()) + " points");
+  }
   write_file_atomically(path, [&](std::ostream& out) {
     const bool world_double = !cloud.origin().isZero();
     ply::BinaryWriter w(out);
@@ -183,6 +186,7 @@ void write_ply_point_cloud(const std::string& path, const PointCloud& cloud) {
       for (const char* c : {"red", "green", "blue"}) write_header_line(w, std::string("property uchar ") + c);
     }
     if (cloud.has_intensity()) write_header_line(w, "property float intensity");
+    if (classes) write_header_line(w, "property uchar class");
     write_header_line(w, "end_header");
     const auto& o = cloud.origin();
     for (std::size_t i = 0; i < cloud.size(); ++i) {
@@ -200,6 +204,7 @@ void write_ply_point_cloud(const std::string& path, const PointCloud& cloud) {
         for (auto c : cloud.colors()[i]) w.put(c);
       }
       if (cloud.has_intensity()) w.put(cloud.intensity()[i]);
+      if (classes) w.put((*classes)[i]);
     }
     w.flush();
   });

@@ -1,0 +1,269 @@
+#include "debug_optimize.h"  // first: see there
+#include "treerecon/cloud/wood_leaf.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include "treerecon/cloud/filters.h"
+#include "treerecon/cloud/kd_tree.h"
+#include "treerecon/core/error.h"
+
+namespace treerecon {
+
+namespace {
+
+// Fewer points than this cannot give a neighbourhood covariance worth reading.
+constexpr std::size_t kMinPoints = 8;
+// Smallest neighbourhood (k others) for a covariance with a meaningful shape.
+constexpr std::size_t kMinScale = 3;
+// Spacing sample size (as in clean.cpp: the median is stable at 2000 draws).
+constexpr std::size_t kSpacingSamples = 2000;
+// Coarse-scale voxels per coarse radius: enough cells across a neighbourhood for its shape.
+constexpr double kCoarseCellsPerRadius = 4.0;
+// A coarse neighbourhood needs this many voxel centroids for its covariance.
+constexpr std::size_t kMinCoarseNeighbours = 5;
+
+// Linearity (l1 - l2) / l1 of the covariance of p_i and its m neighbours (Demantke et al.
+// 2011, "Dimensionality based scale selection in 3D lidar point clouds"), in double so thin
+// neighbourhoods far from the origin keep their small eigenvalues.
+float linearity(const std::vector<Eigen::Vector3f>& pts, std::uint32_t i, const std::uint32_t* idx, std::size_t m) {
+  Eigen::Vector3d mean = pts[i].cast<double>();
+  for (std::size_t j = 0; j < m; ++j) mean += pts[idx[j]].cast<double>();
+  mean /= static_cast<double>(m + 1);
+  Eigen::Matrix3d cov = (pts[i].cast<double>() - mean) * (pts[i].cast<double>() - mean).transpose();
+  for (std::size_t j = 0; j < m; ++j) {
+    const Eigen::Vector3d d = pts[idx[j]].cast<double>() - mean;
+    cov += d * d.transpose();
+  }
+  const double trace = cov.trace();
+  if (!(trace > 0)) return 0.0f;
+  cov /= trace;  // well-conditioned cubic for the closed-form solver
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov, Eigen::EigenvaluesOnly);
+  const Eigen::Vector3d l = es.eigenvalues();  // ascending
+  if (!(l[2] > 0)) return 0.0f;
+  return static_cast<float>(std::clamp((l[2] - l[1]) / l[2], 0.0, 1.0));
+}
+
+void check_options(const WoodLeafOptions& o) {
+  const std::string where = "wood/leaf options";
+  if (o.scales.empty()) throw InputError(where, "no neighbourhood scales");
+  for (std::size_t k : o.scales) {
+    if (k < kMinScale) throw InputError(where, "scale " + std::to_string(k) + " is below " + std::to_string(kMinScale));
+  }
+  if (!(o.linearity > 0 && o.linearity < 1)) throw InputError(where, "linearity threshold must be in (0, 1)");
+  if (!(o.coarse_fraction >= 0 && o.coarse_fraction < 1)) throw InputError(where, "coarse_fraction must be in [0, 1)");
+  if (!(o.link_spacings > 0) || !std::isfinite(o.link_spacings)) throw InputError(where, "link_spacings must be positive");
+  if (!(o.min_length_radii >= 0) || !std::isfinite(o.min_length_radii)) {
+    throw InputError(where, "min_length_radii must be >= 0");
+  }
+}
+
+// Covariance linearity of a set of points (as above, unweighted).
+float linearity_of(const std::vector<Eigen::Vector3f>& pts, const std::vector<KdTree::Match>& set) {
+  if (set.size() < kMinCoarseNeighbours) return 0.0f;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& [j, d2] : set) mean += pts[j].cast<double>();
+  mean /= static_cast<double>(set.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& [j, d2] : set) {
+    const Eigen::Vector3d d = pts[j].cast<double>() - mean;
+    cov += d * d.transpose();
+  }
+  const double trace = cov.trace();
+  if (!(trace > 0)) return 0.0f;
+  cov /= trace;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov, Eigen::EigenvaluesOnly);
+  const Eigen::Vector3d l = es.eigenvalues();
+  if (!(l[2] > 0)) return 0.0f;
+  return static_cast<float>(std::clamp((l[2] - l[1]) / l[2], 0.0, 1.0));
+}
+
+// Linearity at a coarse radius, per point: computed on the centroids of a voxel grid of
+// cell radius / kCoarseCellsPerRadius (each point gets its voxel's value). At this scale a
+// trunk or limb thicker than the fine neighbourhoods (a surface there) is a line, while
+// foliage is a volume.
+std::vector<float> coarse_linearity(const std::vector<Eigen::Vector3f>& pts, double radius) {
+  const std::size_t n = pts.size();
+  const double cell = radius / kCoarseCellsPerRadius;
+  Eigen::AlignedBox3f box;
+  for (const auto& p : pts) box.extend(p);
+  constexpr std::uint64_t kBits = 21;  // cells per axis < 2^21
+  constexpr double kMaxCells = static_cast<double>((std::uint64_t{1} << kBits) - 1);
+  auto key_of = [&](const Eigen::Vector3f& p) {
+    std::uint64_t key = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double c = std::floor((static_cast<double>(p[a]) - box.min()[a]) / cell);
+      key = (key << kBits) | static_cast<std::uint64_t>(std::clamp(c, 0.0, kMaxCells));
+    }
+    return key;
+  };
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+  tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) { keyed[i] = {key_of(pts[i]), static_cast<std::uint32_t>(i)}; });
+  tbb::parallel_sort(keyed.begin(), keyed.end());  // unique pairs: a deterministic order
+  std::vector<std::uint32_t> voxel(n);
+  std::vector<Eigen::Vector3f> centroid;
+  for (std::size_t b = 0; b < n;) {
+    std::size_t e = b;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (; e < n && keyed[e].first == keyed[b].first; ++e) {
+      sum += pts[keyed[e].second].cast<double>();
+      voxel[keyed[e].second] = static_cast<std::uint32_t>(centroid.size());
+    }
+    centroid.push_back((sum / static_cast<double>(e - b)).cast<float>());
+    b = e;
+  }
+  const KdTree tree(centroid);
+  std::vector<float> lin(centroid.size(), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, centroid.size(), 64), [&](const auto& r) {
+    std::vector<KdTree::Match> found;
+    for (std::size_t v = r.begin(); v != r.end(); ++v) {
+      tree.radius(centroid[v], static_cast<float>(radius), found, false);
+      lin[v] = linearity_of(centroid, found);
+    }
+  });
+  std::vector<float> out(n);
+  for (std::size_t i = 0; i < n; ++i) out[i] = lin[voxel[i]];
+  return out;
+}
+
+WoodLeafResult unclassified(std::size_t n) {
+  WoodLeafResult r;
+  r.classes.assign(n, kWoodClass);
+  r.wood = n;
+  return r;
+}
+
+// Extent of each segment along its principal axis (PCA of the segment's points).
+std::vector<double> segment_lengths(const std::vector<Eigen::Vector3f>& pts, const std::vector<std::int32_t>& label,
+                                    std::size_t segments) {
+  std::vector<Eigen::Vector3d> sum(segments, Eigen::Vector3d::Zero());
+  std::vector<Eigen::Matrix3d> outer(segments, Eigen::Matrix3d::Zero());
+  std::vector<std::size_t> count(segments, 0);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (label[i] < 0) continue;
+    const auto s = static_cast<std::size_t>(label[i]);
+    const Eigen::Vector3d p = pts[i].cast<double>();
+    sum[s] += p;
+    outer[s] += p * p.transpose();
+    ++count[s];
+  }
+  std::vector<Eigen::Vector3d> mean(segments), axis(segments, Eigen::Vector3d::UnitZ());
+  for (std::size_t s = 0; s < segments; ++s) {
+    mean[s] = sum[s] / static_cast<double>(count[s]);
+    const Eigen::Matrix3d cov = outer[s] / static_cast<double>(count[s]) - mean[s] * mean[s].transpose();
+    if (count[s] < 2 || !(cov.trace() > 0)) continue;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    axis[s] = es.eigenvectors().col(2);
+  }
+  std::vector<double> lo(segments, 0.0), hi(segments, 0.0);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (label[i] < 0) continue;
+    const auto s = static_cast<std::size_t>(label[i]);
+    const double t = (pts[i].cast<double>() - mean[s]).dot(axis[s]);
+    lo[s] = std::min(lo[s], t);
+    hi[s] = std::max(hi[s], t);
+  }
+  std::vector<double> length(segments);
+  for (std::size_t s = 0; s < segments; ++s) length[s] = hi[s] - lo[s];
+  return length;
+}
+
+}  // namespace
+
+std::vector<bool> WoodLeafResult::wood_mask() const {
+  std::vector<bool> mask(classes.size());
+  for (std::size_t i = 0; i < classes.size(); ++i) mask[i] = classes[i] == kWoodClass;
+  return mask;
+}
+
+WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions& options, Progress& progress) {
+  check_options(options);
+  const std::size_t n = cloud.size();
+  if (n < kMinPoints) return unclassified(n);
+  const auto& pts = cloud.positions();
+  const KdTree tree(pts);
+  const double spacing = estimate_spacing(tree, kSpacingSamples, options.seed);
+  if (!(spacing > 0)) return unclassified(n);
+
+  // 1. Multiscale linearity: one query at the largest k; the smaller scales are its prefixes
+  // (neighbours come nearest first).
+  progress.begin("wood/leaf: features", n);
+  std::vector<std::size_t> scales = options.scales;
+  std::sort(scales.begin(), scales.end());
+  const std::size_t k_max = scales.back();
+  std::vector<float> score(n, 0.0f), radius(n, 0.0f);
+  tree.for_each_knn(k_max, [&](std::uint32_t i, const std::uint32_t* idx, const float* d2, std::size_t m) {
+    if (m < kMinScale) return;
+    float best = 0.0f;
+    for (std::size_t k : scales) {
+      const std::size_t mk = std::min(k, m);
+      best = std::max(best, linearity(pts, i, idx, mk));
+      if (mk == m) break;  // larger scales would repeat this neighbourhood
+    }
+    score[i] = best;
+    radius[i] = std::sqrt(d2[std::min(scales.front(), m) - 1]);
+  });
+  progress.end();
+
+  WoodLeafResult r;
+  r.classified = true;
+  r.spacing = spacing;
+  const Aabb3f box = cloud.bounds();
+  r.coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
+  if (r.coarse_radius > 0) {
+    const std::vector<float> coarse = coarse_linearity(pts, r.coarse_radius);
+    for (std::size_t i = 0; i < n; ++i) score[i] = std::max(score[i], coarse[i]);
+  }
+  {
+    std::vector<float> sorted = radius;
+    auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(n / 2);
+    std::nth_element(sorted.begin(), mid, sorted.end());
+    r.radius = *mid;
+  }
+
+  // 2. Linear segments (LeWoS, sec. 2.2: wood segments are linear and large); short ones are
+  // linear pieces of foliage.
+  progress.begin("wood/leaf: segments");
+  std::vector<bool> candidate(n);
+  for (std::size_t i = 0; i < n; ++i) candidate[i] = score[i] > options.linearity;
+  const std::vector<std::int32_t> label = cluster_labels(tree, options.link_spacings * spacing, candidate);
+  std::int32_t segments = 0;
+  for (std::int32_t l : label) segments = std::max(segments, l + 1);
+  r.segments = static_cast<std::size_t>(segments);
+  const std::vector<double> length = segment_lengths(pts, label, r.segments);
+  const double min_length = options.min_length_radii * r.radius;
+  std::vector<bool> wood_segment(r.segments);
+  for (std::size_t s = 0; s < r.segments; ++s) {
+    wood_segment[s] = length[s] >= min_length;
+    r.wood_segments += wood_segment[s] ? 1 : 0;
+  }
+  std::vector<std::uint8_t> wood(n, 0);
+  for (std::size_t i = 0; i < n; ++i) wood[i] = label[i] >= 0 && wood_segment[static_cast<std::size_t>(label[i])];
+  progress.end();
+
+  // 3. Majority vote of the point and its neighbours (ties keep the point's own label).
+  r.classes.assign(n, kLeafClass);
+  if (options.smooth_k > 0) {
+    tree.for_each_knn(options.smooth_k, [&](std::uint32_t i, const std::uint32_t* idx, const float*, std::size_t m) {
+      std::size_t votes = wood[i];
+      for (std::size_t j = 0; j < m; ++j) votes += wood[idx[j]];
+      const std::size_t total = m + 1;
+      const bool is_wood = 2 * votes == total ? wood[i] != 0 : 2 * votes > total;
+      r.classes[i] = is_wood ? kWoodClass : kLeafClass;
+    });
+  } else {
+    for (std::size_t i = 0; i < n; ++i) r.classes[i] = wood[i] ? kWoodClass : kLeafClass;
+  }
+  for (std::uint8_t c : r.classes) (c == kWoodClass ? r.wood : r.leaf) += 1;
+  return r;
+}
+
+}  // namespace treerecon
