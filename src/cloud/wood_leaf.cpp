@@ -29,18 +29,9 @@ constexpr double kCoarseCellsPerRadius = 4.0;
 // A coarse neighbourhood needs this many voxel centroids for its covariance.
 constexpr std::size_t kMinCoarseNeighbours = 5;
 
-// Linearity (l1 - l2) / l1 of the covariance of p_i and its m neighbours (Demantke et al.
-// 2011, "Dimensionality based scale selection in 3D lidar point clouds"), in double so thin
-// neighbourhoods far from the origin keep their small eigenvalues.
-float linearity(const std::vector<Eigen::Vector3f>& pts, std::uint32_t i, const std::uint32_t* idx, std::size_t m) {
-  Eigen::Vector3d mean = pts[i].cast<double>();
-  for (std::size_t j = 0; j < m; ++j) mean += pts[idx[j]].cast<double>();
-  mean /= static_cast<double>(m + 1);
-  Eigen::Matrix3d cov = (pts[i].cast<double>() - mean) * (pts[i].cast<double>() - mean).transpose();
-  for (std::size_t j = 0; j < m; ++j) {
-    const Eigen::Vector3d d = pts[idx[j]].cast<double>() - mean;
-    cov += d * d.transpose();
-  }
+// Linearity (l1 - l2) / l1 of a covariance (Demantke et al. 2011, "Dimensionality based
+// scale selection in 3D lidar point clouds").
+float linearity(Eigen::Matrix3d cov) {
   const double trace = cov.trace();
   if (!(trace > 0)) return 0.0f;
   cov /= trace;  // well-conditioned cubic for the closed-form solver
@@ -58,6 +49,7 @@ void check_options(const WoodLeafOptions& o) {
     if (k < kMinScale) throw InputError(where, "scale " + std::to_string(k) + " is below " + std::to_string(kMinScale));
   }
   if (!(o.linearity > 0 && o.linearity < 1)) throw InputError(where, "linearity threshold must be in (0, 1)");
+  if (!(o.coarse_linearity > 0 && o.coarse_linearity < 1)) throw InputError(where, "coarse_linearity must be in (0, 1)");
   if (!(o.coarse_fraction >= 0 && o.coarse_fraction < 1)) throw InputError(where, "coarse_fraction must be in [0, 1)");
   if (!(o.link_spacings > 0) || !std::isfinite(o.link_spacings)) throw InputError(where, "link_spacings must be positive");
   if (!(o.min_length_radii >= 0) || !std::isfinite(o.min_length_radii)) {
@@ -76,14 +68,7 @@ float linearity_of(const std::vector<Eigen::Vector3f>& pts, const std::vector<Kd
     const Eigen::Vector3d d = pts[j].cast<double>() - mean;
     cov += d * d.transpose();
   }
-  const double trace = cov.trace();
-  if (!(trace > 0)) return 0.0f;
-  cov /= trace;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(cov, Eigen::EigenvaluesOnly);
-  const Eigen::Vector3d l = es.eigenvalues();
-  if (!(l[2] > 0)) return 0.0f;
-  return static_cast<float>(std::clamp((l[2] - l[1]) / l[2], 0.0, 1.0));
+  return linearity(cov);
 }
 
 // Linearity at a coarse radius, per point: computed on the centroids of a voxel grid of
@@ -200,12 +185,31 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   std::sort(scales.begin(), scales.end());
   const std::size_t k_max = scales.back();
   std::vector<float> score(n, 0.0f), radius(n, 0.0f);
+  // The smoothing step's neighbours, kept from this query when it is large enough.
+  const std::size_t keep_k = options.smooth_k <= k_max ? options.smooth_k : 0;
+  std::vector<std::uint32_t> near(n * keep_k);
+  std::vector<std::uint32_t> near_count(keep_k > 0 ? n : 0);
   tree.for_each_knn(k_max, [&](std::uint32_t i, const std::uint32_t* idx, const float* d2, std::size_t m) {
+    for (std::size_t j = 0; j < std::min(m, keep_k); ++j) near[i * keep_k + j] = idx[j];
+    if (keep_k > 0) near_count[i] = static_cast<std::uint32_t>(std::min(m, keep_k));
     if (m < kMinScale) return;
+    // Running sums of offsets from p_i (in double: thin neighbourhoods far from the origin
+    // keep their small eigenvalues) give every prefix's covariance in one pass.
+    const Eigen::Vector3f& p = pts[i];
+    Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+    std::size_t used = 0;
     float best = 0.0f;
     for (std::size_t k : scales) {
       const std::size_t mk = std::min(k, m);
-      best = std::max(best, linearity(pts, i, idx, mk));
+      for (; used < mk; ++used) {
+        const Eigen::Vector3d d = (pts[idx[used]] - p).cast<double>();
+        s1 += d;
+        s2 += d * d.transpose();
+      }
+      const double count = static_cast<double>(mk + 1);  // the point itself sits at offset 0
+      const Eigen::Vector3d mean = s1 / count;
+      best = std::max(best, linearity(s2 / count - mean * mean.transpose()));
       if (mk == m) break;  // larger scales would repeat this neighbourhood
     }
     score[i] = best;
@@ -220,7 +224,9 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   r.coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
   if (r.coarse_radius > 0) {
     const std::vector<float> coarse = coarse_linearity(pts, r.coarse_radius);
-    for (std::size_t i = 0; i < n; ++i) score[i] = std::max(score[i], coarse[i]);
+    // Rescaled so the coarse threshold maps onto the fine one.
+    const double gain = options.linearity / options.coarse_linearity;
+    for (std::size_t i = 0; i < n; ++i) score[i] = std::max(score[i], static_cast<float>(gain * coarse[i]));
   }
   {
     std::vector<float> sorted = radius;
@@ -251,13 +257,20 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
 
   // 3. Majority vote of the point and its neighbours (ties keep the point's own label).
   r.classes.assign(n, kLeafClass);
-  if (options.smooth_k > 0) {
+  auto vote = [&](std::uint32_t i, const std::uint32_t* idx, std::size_t m) {
+    std::size_t votes = wood[i];
+    for (std::size_t j = 0; j < m; ++j) votes += wood[idx[j]];
+    const std::size_t total = m + 1;
+    const bool is_wood = 2 * votes == total ? wood[i] != 0 : 2 * votes > total;
+    r.classes[i] = is_wood ? kWoodClass : kLeafClass;
+  };
+  if (keep_k > 0) {
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
+      vote(static_cast<std::uint32_t>(i), near.data() + i * keep_k, near_count[i]);
+    });
+  } else if (options.smooth_k > 0) {
     tree.for_each_knn(options.smooth_k, [&](std::uint32_t i, const std::uint32_t* idx, const float*, std::size_t m) {
-      std::size_t votes = wood[i];
-      for (std::size_t j = 0; j < m; ++j) votes += wood[idx[j]];
-      const std::size_t total = m + 1;
-      const bool is_wood = 2 * votes == total ? wood[i] != 0 : 2 * votes > total;
-      r.classes[i] = is_wood ? kWoodClass : kLeafClass;
+      vote(i, idx, m);
     });
   } else {
     for (std::size_t i = 0; i < n; ++i) r.classes[i] = wood[i] ? kWoodClass : kLeafClass;

@@ -36,8 +36,10 @@ struct WoodLeafOptions {
   std::vector<std::size_t> scales = {16, 32, 64};
   // The coarse scale's radius as a fraction of the bounding-box diagonal; 0 turns it off.
   double coarse_fraction = 0.04;
-  // A point is a wood candidate when its linearity at some scale exceeds this (in (0, 1)).
+  // A point is a wood candidate when its linearity at some fine scale exceeds this, or at the
+  // coarse scale exceeds coarse_linearity (both in (0, 1)).
   double linearity = 0.75;
+  double coarse_linearity = 0.85;
   // Candidates closer than link_spacings x the point spacing join one segment.
   double link_spacings = 6.0;
   // A segment is wood when its extent along its main axis is at least this many times the
