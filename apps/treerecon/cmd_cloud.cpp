@@ -11,7 +11,7 @@
 #include "treerecon/cloud/wood_leaf.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
-#include "treerecon/io/point_cloud_io.h"
+#include "treerecon/io/classified_cloud_io.h"
 #include "treerecon/io/skeleton_io.h"
 #include "treerecon/skeleton/skeletonize.h"
 

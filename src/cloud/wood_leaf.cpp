@@ -22,7 +22,7 @@ namespace {
 constexpr std::size_t kMinPoints = 8;
 // Smallest neighbourhood (k others) for a covariance with a meaningful shape.
 constexpr std::size_t kMinScale = 3;
-// Spacing sample size (as in clean.cpp: the median is stable at 2000 draws).
+// Spacing sample size (estimate_spacing's default).
 constexpr std::size_t kSpacingSamples = 2000;
 // Coarse-scale voxels per coarse radius: enough cells across a neighbourhood for its shape.
 constexpr double kCoarseCellsPerRadius = 4.0;
@@ -171,6 +171,7 @@ std::vector<bool> WoodLeafResult::wood_mask() const {
 
 WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions& options, Progress& progress) {
   check_options(options);
+  cloud.validate("wood/leaf input");  // a NaN would break the k-d tree
   const std::size_t n = cloud.size();
   if (n < kMinPoints) return unclassified(n);
   const auto& pts = cloud.positions();
@@ -235,8 +236,8 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
     r.radius = *mid;
   }
 
-  // 2. Linear segments (LeWoS, sec. 2.2: wood segments are linear and large); short ones are
-  // linear pieces of foliage.
+  // 2. Linear segments (LeWoS: wood segments are linear and large); short ones are linear
+  // pieces of foliage.
   progress.begin("wood/leaf: segments");
   std::vector<bool> candidate(n);
   for (std::size_t i = 0; i < n; ++i) candidate[i] = score[i] > options.linearity;

@@ -1,7 +1,6 @@
 #pragma once
 // Per-format readers and writers behind the dispatchers in point_cloud_io.cpp, mesh_io.cpp
 // and skeleton_io.cpp (which choose by file extension). Internal to the io module.
-#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -14,9 +13,7 @@ namespace treerecon::io {
 // PLY (ply_*.cpp). Reading accepts ASCII and binary little/big endian with any property types.
 std::vector<Mesh> read_ply_meshes(const std::string& path);
 Skeleton read_ply_skeleton(const std::string& path);
-// With `classes` (one per point), adds a per-point `property uchar class`.
-void write_ply_point_cloud(const std::string& path, const PointCloud& cloud,
-                           const std::vector<std::uint8_t>* classes = nullptr);
+void write_ply_point_cloud(const std::string& path, const PointCloud& cloud);
 void write_ply_mesh(const std::string& path, const Mesh& mesh);
 void write_ply_skeleton(const std::string& path, const Skeleton& skeleton);
 

@@ -12,6 +12,7 @@
 #include "io/readers.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
+#include "treerecon/io/classified_cloud_io.h"
 #include "treerecon/io/point_cloud_io.h"
 
 namespace treerecon {
@@ -166,10 +167,10 @@ PointCloud parse_ply_point_cloud(const std::uint8_t* data, std::size_t size, con
   return cloud;
 }
 
-void write_ply_point_cloud(const std::string& path, const PointCloud& cloud, const std::vector<std::uint8_t>* classes) {
-  if (classes && classes->size() != cloud.size()) {
-    throw InputError(path, std::to_string(classes->size()) + " classes for " + std::to_string(cloud.size()) + " points");
-  }
+namespace {
+
+// With `classes` (one per point), adds a per-point `property uchar class`.
+void write_ply_points(const std::string& path, const PointCloud& cloud, const std::vector<std::uint8_t>* classes) {
   write_file_atomically(path, [&](std::ostream& out) {
     const bool world_double = !cloud.origin().isZero();
     ply::BinaryWriter w(out);
@@ -209,6 +210,11 @@ void write_ply_point_cloud(const std::string& path, const PointCloud& cloud, con
     w.flush();
   });
 }
+
+}  // namespace
+
+void write_ply_point_cloud(const std::string& path, const PointCloud& cloud) { write_ply_points(path, cloud, nullptr); }
+
 
 // ---------------------------------------------------------------------------------------------
 // Meshes
@@ -562,6 +568,15 @@ void write_ply_skeleton(const std::string& path, const Skeleton& skeleton) {
 PointCloud read_ply_point_cloud(const std::string& path) {
   const io::MappedFile bytes(path);
   return io::parse_ply_point_cloud(bytes.data(), bytes.size(), path);
+}
+
+void write_classified_point_cloud(const std::string& path, const PointCloud& cloud,
+                                  const std::vector<std::uint8_t>& classes) {
+  if (file_extension(path) != "ply") throw InputError(path, "classified point clouds are written as .ply");
+  if (classes.size() != cloud.size()) {
+    throw InputError(path, std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
+  }
+  io::write_ply_points(path, cloud, &classes);
 }
 
 }  // namespace treerecon

@@ -61,10 +61,4 @@ void write_point_cloud(const std::string& path, const PointCloud& cloud) {
                              " (supported: .ply .xyz .txt .asc .csv .las)");
 }
 
-void write_classified_point_cloud(const std::string& path, const PointCloud& cloud,
-                                  const std::vector<std::uint8_t>& classes) {
-  if (file_extension(path) != "ply") throw InputError(path, "classified point clouds are written as .ply");
-  io::write_ply_point_cloud(path, cloud, &classes);
-}
-
 }  // namespace treerecon

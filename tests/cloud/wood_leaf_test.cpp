@@ -15,6 +15,7 @@
 #include "treerecon/cloud/wood_leaf.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/random.h"
+#include "treerecon/io/classified_cloud_io.h"
 #include "treerecon/io/point_cloud_io.h"
 
 namespace treerecon {
@@ -146,7 +147,7 @@ TEST(WoodLeaf, EmptyAndTinyClouds) {
   EXPECT_FALSE(classify_wood_leaf(same, {}, Progress::silent()).classified);
 }
 
-TEST(WoodLeaf, InvalidOptionsThrow) {
+TEST(WoodLeaf, InvalidOptionsAndInputThrow) {
   const Labelled l = synthetic_scene(1);
   WoodLeafOptions o;
   o.scales = {};
@@ -160,6 +161,9 @@ TEST(WoodLeaf, InvalidOptionsThrow) {
   o = {};
   o.link_spacings = 0;
   EXPECT_THROW(classify_wood_leaf(l.cloud, o, Progress::silent()), InputError);
+  PointCloud bad = l.cloud;
+  bad.positions()[7].x() = std::nanf("");
+  EXPECT_THROW(classify_wood_leaf(bad, {}, Progress::silent()), InputError);
 }
 
 TEST(WoodLeaf, WritesClassProperty) {

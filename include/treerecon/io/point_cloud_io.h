@@ -7,9 +7,7 @@
 //   out: .ply (binary little endian), .xyz (ASCII x y z [nx ny nz]).
 // Errors: IoError (cannot open/read/write), InputError (malformed; names the line or element).
 #include <cstddef>
-#include <cstdint>
 #include <string>
-#include <vector>
 
 #include "treerecon/core/point_cloud.h"
 
@@ -27,11 +25,6 @@ struct ReadStats {
 };
 PointCloud read_point_cloud(const std::string& path, const ReadOptions& options, ReadStats* stats = nullptr);
 void write_point_cloud(const std::string& path, const PointCloud& cloud);
-// A cloud with one integer label per point (e.g. wood/leaf classes), as a binary PLY with a
-// `property uchar class` after the cloud's own properties. `path` must end in .ply (else
-// InputError); classes.size() must equal cloud.size() (else InputError).
-void write_classified_point_cloud(const std::string& path, const PointCloud& cloud,
-                                  const std::vector<std::uint8_t>& classes);
 
 // Format-specific entry points (the dispatcher above calls these).
 PointCloud read_ply_point_cloud(const std::string& path);
