@@ -27,7 +27,7 @@
 namespace treerecon {
 
 // Class codes in WoodLeafResult::classes (and the `class` property written by
-// write_classified_point_cloud).
+// write_classified_point_cloud, io/classified_cloud_io.h).
 inline constexpr std::uint8_t kWoodClass = 0;
 inline constexpr std::uint8_t kLeafClass = 1;
 
@@ -69,7 +69,8 @@ struct WoodLeafResult {
 };
 
 // Classifies every point of `cloud` (positions only; normals, colours and any labels are not
-// used). Throws InputError for invalid options. O(n log n); parallel (TBB).
+// used). Throws InputError for invalid options or a non-finite coordinate. O(n log n);
+// parallel (TBB); the same classes for any thread count.
 WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions& options, Progress& progress);
 
 }  // namespace treerecon
