@@ -19,8 +19,11 @@ namespace treerecon::cli {
 
 namespace {
 
+// Fewer wood points than this: the classification is not trusted and every point is fitted.
+constexpr std::size_t kMinWoodPoints = 200;
+
 struct CloudArgs {
-  std::string input, second, method = "graph", root, classes_out;
+  std::string input, second, method = "graph", root, classes_out, leaves = "scan", season = "summer";
   FitArgs fit;
 };
 
@@ -63,9 +66,13 @@ static const bool registered = register_command(
       sub.add_option("--root", a->root, "Root point X,Y,Z in the cloud's coordinates (default: lowest trunk point)");
       sub.add_option("--classes-out", a->classes_out,
                      "Write the cleaned cloud with a per-point class (0 wood, 1 leaf) as .ply (docs/wood-leaf.md)");
+      sub.add_option("--leaves", a->leaves, "Leaf cards where the scan has leaves (scan, default) or none")
+          ->check(CLI::IsMember({"scan", "none"}));
+      sub.add_option("--season", a->season, "Season of the leaf cards: spring, summer (default), autumn, winter (bare)");
       add_fit_options(sub, a->fit);
       return [a](Context& ctx) {
         check_fit_args(a->fit);
+        const Season season = parse_season(a->season);
         if (!a->classes_out.empty() && file_extension(a->classes_out) != "ply") {
           throw InputError(a->classes_out, "--classes-out is written as .ply");
         }
@@ -82,20 +89,36 @@ static const bool registered = register_command(
         CleanOptions co;
         co.seed = a->fit.seed;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
-        std::optional<WoodLeafResult> classes;
-        if (!a->classes_out.empty()) {
+        // Wood and leaves: the skeleton and the cylinders are fitted to the wood only; the leaf
+        // points get leaf cards (--leaves scan); the outside accuracy is measured on both.
+        WoodLeafResult classes;
+        {
           auto s = ctx.report.stage("classify");
           WoodLeafOptions wo;
           wo.seed = a->fit.seed;
           classes = classify_wood_leaf(clean, wo, ctx.progress);
-          ctx.report.set("classes/wood", classes->wood);
-          ctx.report.set("classes/leaf", classes->leaf);
+          ctx.report.set("classes/wood", classes.wood);
+          ctx.report.set("classes/leaf", classes.leaf);
         }
-        const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
-        fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx);
-        if (classes) {
+        PointCloud wood = clean;
+        if (classes.leaf > 0 && classes.wood >= kMinWoodPoints) {
+          wood.filter(classes.wood_mask());
+        } else if (classes.leaf > 0) {
+          ctx.progress.warn(a->input + ": only " + std::to_string(classes.wood) +
+                            " points look like wood; fitting branches to every point");
+        }
+        ScanLeaves leaves;
+        leaves.cloud = &clean;
+        leaves.season = season;
+        if (a->leaves == "scan") {
+          leaves.leaf.resize(clean.size());
+          for (std::size_t i = 0; i < clean.size(); ++i) leaves.leaf[i] = classes.classes[i] == kLeafClass;
+        }
+        const Skeleton skeleton = skeletonize(wood, a->input, so, ctx.progress, ctx.report);
+        fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, &leaves);
+        if (!a->classes_out.empty()) {
           auto s = ctx.report.stage("write classes");
-          write_classified_point_cloud(a->classes_out, clean, classes->classes);
+          write_classified_point_cloud(a->classes_out, clean, classes.classes);
         }
       };
     });

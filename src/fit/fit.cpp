@@ -24,6 +24,7 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // A reliable circle "keeps its measured radius" when the swept radius is within this share of
 // it (issue #15's yardstick, fit/reliable_kept in the report).
 constexpr double kKeptTolerance = 0.10;
+constexpr std::size_t kVerdicts = static_cast<std::size_t>(SweepVerdict::Unsupported) + 1;
 
 double median_of(std::vector<double> v) {
   if (v.empty()) return kNaN;
@@ -230,6 +231,9 @@ void axis_distance_radii(const KdTree& cloud_tree, const Skeleton& s, std::vecto
     const auto quarter = b + (e - b) / 4;
     std::nth_element(b, quarter, mid);
     slices[i].axis_inner = static_cast<double>(*quarter);
+    const auto outer = mid + (e - mid) * 4 / 5;  // the 90th percentile
+    std::nth_element(mid, outer, e);
+    slices[i].axis_outer = static_cast<double>(*outer);
   }
 }
 
@@ -244,6 +248,7 @@ const char* sweep_verdict_name(SweepVerdict v) {
     case SweepVerdict::Incoherent: return "incoherent";
     case SweepVerdict::AbovePipe: return "above_pipe";
     case SweepVerdict::TooThick: return "too_thick";
+    case SweepVerdict::Unsupported: return "unsupported";
   }
   return "?";
 }
@@ -419,6 +424,11 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       if (!sl.sampled || !std::isfinite(sl.direct_radius)) continue;
       if (lateral && inside_swept(pos(k))) {
         sl.verdict = SweepVerdict::InsideBranch;
+        continue;
+      }
+      if (sl.axis_points >= o.min_axis_points &&
+          sl.direct_radius > o.circle_support * sl.axis_outer + o.support_margin) {
+        sl.verdict = SweepVerdict::Unsupported;
         continue;
       }
       y[k] = sl.direct_radius;
@@ -819,6 +829,7 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
         work[i].slice.axis_radius = res.slices[i].axis_radius;
         work[i].slice.axis_points = res.slices[i].axis_points;
         work[i].slice.axis_inner = res.slices[i].axis_inner;
+        work[i].slice.axis_outer = res.slices[i].axis_outer;
         res.slices[i] = work[i].slice;
       } else {
         work[i].rho.swap(first_rho[i]);
@@ -963,9 +974,9 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/resampled", fit.resampled);
   if (std::isfinite(fit.noise)) report.set("fit/noise_m", fit.noise);
   // What the sweeping did with each cross-section (SweepVerdict).
-  std::size_t verdicts[7] = {};
+  std::size_t verdicts[kVerdicts] = {};
   for (const FitSlice& sl : fit.slices) ++verdicts[static_cast<std::size_t>(sl.verdict)];
-  for (std::size_t v = 0; v < 7; ++v) {
+  for (std::size_t v = 0; v < kVerdicts; ++v) {
     report.set(std::string("fit/verdict/") + sweep_verdict_name(static_cast<SweepVerdict>(v)), verdicts[v]);
   }
   for (const auto& [name, d, s] : {std::tuple{"slice", st.slice_direct, st.slice_swept},

@@ -19,6 +19,8 @@ namespace {
 // A card is about this many leaf-point spacings long: cells then hold a dozen points or so,
 // enough for a plane, and a card's corners stay within a few spacings of the points.
 constexpr double kCellSpacings = 4.0;
+// Points that fix a card's plane: a cell with fewer borrows its nearest leaf points.
+constexpr std::size_t kPlanePoints = 8;
 
 std::uint8_t lerp8(std::uint8_t a, std::uint8_t b, double t) {
   return static_cast<std::uint8_t>(std::clamp(std::lround(a + (b - a) * t), 0L, 255L));
@@ -52,11 +54,9 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
     if (leaf[i] && cloud.positions()[i].allFinite()) pts.push_back(cloud.positions()[i]);
   }
   if (pts.size() < o.min_points) return out;
+  const KdTree tree(pts);
   double size = o.leaf_size;
-  if (!(size > 0)) {
-    const KdTree tree(pts);
-    size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
-  }
+  if (!(size > 0)) size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
   out.leaf_size = size;
   // Cells in first-seen order of a sorted key list, so the result does not depend on hashing.
   const float inv = static_cast<float>(1.0 / size);
@@ -92,7 +92,22 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
     if (c.count < o.min_points || draw >= keep) continue;
     const double n = static_cast<double>(c.count);
     const Eigen::Vector3d centre = c.sum / n;
-    const Eigen::Matrix3d cov = c.outer / n - centre * centre.transpose();
+    // The plane of the leaf points around the cell (its own, or on sparse scans its neighbours'
+    // too: kPlanePoints nearest).
+    Eigen::Matrix3d cov = c.outer / n - centre * centre.transpose();
+    if (c.count < kPlanePoints) {
+      std::uint32_t idx[kPlanePoints];
+      float sq[kPlanePoints];
+      const std::size_t k = tree.knn(centre.cast<float>(), kPlanePoints, idx, sq);
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (std::size_t j = 0; j < k; ++j) mean += pts[idx[j]].cast<double>();
+      mean /= static_cast<double>(std::max<std::size_t>(k, 1));
+      cov.setZero();
+      for (std::size_t j = 0; j < k; ++j) {
+        const Eigen::Vector3d d = pts[idx[j]].cast<double>() - mean;
+        cov += d * d.transpose();
+      }
+    }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
     Eigen::Vector3d along = eig.eigenvectors().col(2), normal = eig.eigenvectors().col(0);
     if (!along.allFinite() || !normal.allFinite() || along.norm() < 0.5) {

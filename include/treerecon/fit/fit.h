@@ -62,6 +62,12 @@ struct FitOptions {
   // axis_shell x the median (bark with noise well below the radius: ~0.9; a clump of twigs or
   // foliage filling a disc: 0.64-0.71, which says nothing of a branch radius).
   double axis_shell = 0.75;
+  // A circle wider than circle_support x the 90th percentile distance of the node's own points
+  // to the axis (+ support_margin) is not of this node (sparse airborne scans: a 66 cm circle
+  // through crown points at a trunk whose own points lie within 10-20 cm of it). The outer
+  // distance, not the median: on a one-sided arc the skeleton runs near the scanned side.
+  double circle_support = 2.0;
+  double support_margin = 0.01;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)
@@ -78,6 +84,8 @@ enum class SweepVerdict : std::uint8_t {
   AbovePipe,     // on an axis with few samples: above pipe_tolerance x the pipe model's radius
   TooThick,      // more than (1 + consistency) x the axis' bound: a lateral's parent radius at
                  // the junction, the stem's base radius (radii do not grow towards the tips)
+  Unsupported,   // wider than the node's own points allow: circle_support x their 90th percentile
+                 // distance to the axis + support_margin (a circle through other branches or the crown)
 };
 const char* sweep_verdict_name(SweepVerdict v);
 
@@ -101,6 +109,7 @@ struct FitSlice {
   // scan says of the radius where no circle fits (partial arcs, sparse or noisy data).
   double axis_radius = std::numeric_limits<double>::quiet_NaN();
   double axis_inner = std::numeric_limits<double>::quiet_NaN();  // their lower quartile
+  double axis_outer = std::numeric_limits<double>::quiet_NaN();  // their 90th percentile
   std::size_t axis_points = 0;
 };
 
