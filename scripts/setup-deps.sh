@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libnanoflann-dev nlohmann-json3-dev libcli11-dev libtinygltf-dev libstb-dev
   libtbb-dev libgtest-dev libgmock-dev libbenchmark-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev glslang-tools
-  libembree-dev libosd-dev
+  libembree-dev libosd-dev libqhull-dev
   libcpp-httplib-dev chromium
 )
 

@@ -69,6 +69,7 @@ static const bool registered = register_command(
           if (const auto f = units_factor(a->fit)) *so.root *= *f;
         }
         CleanInput first{read_cloud_in_metres(a->input, a->fit, ctx), a->input, 0};
+        if (a->second.empty()) keep_one_tree(first.cloud, a->input, so.root, a->fit.seed, ctx);  // plots: one tree
         std::optional<CleanInput> second;
         if (!a->second.empty()) second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
         CleanOptions co;

@@ -3,8 +3,10 @@
 #include <cmath>
 #include <cstdio>
 
+#include "treerecon/cloud/trees.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
+#include "treerecon/eval/crown.h"
 #include "treerecon/eval/surface_distance.h"
 #include "treerecon/fit/tree_mesh.h"
 #include "treerecon/io/mesh_io.h"
@@ -92,6 +94,41 @@ PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& a, Conte
   return cloud;
 }
 
+void keep_one_tree(PointCloud& cloud, const std::string& source, const std::optional<Eigen::Vector3d>& root,
+                   std::uint64_t seed, Context& ctx) {
+  TreeDetection d;
+  {
+    auto s = ctx.report.stage("trees");
+    d = detect_trees(cloud, seed);
+  }
+  ctx.report.set("trees/count", d.count());
+  ctx.report.set("trees/kind", d.kind_name());
+  if (!d.several()) return;
+  std::size_t pick = d.nearest_centre;
+  std::string where = "the centre";
+  if (root) {
+    const Eigen::Vector3d r = *root - cloud.origin();
+    for (std::size_t k = 0; k < d.count(); ++k) {
+      if ((d.trees[k] - r.head<2>()).norm() < (d.trees[pick] - r.head<2>()).norm()) pick = k;
+    }
+    where = "--root";
+  }
+  const std::vector<bool> keep = tree_points(cloud, d, pick);
+  const std::size_t before = cloud.size();
+  cloud.filter(keep);
+  const Eigen::Vector3d at = cloud.origin() + Eigen::Vector3d(d.trees[pick].x(), d.trees[pick].y(), 0.0);
+  char pos[96];
+  std::snprintf(pos, sizeof pos, "%.2f, %.2f", at.x(), at.y());
+  ctx.progress.warn(source + ": " + std::to_string(d.count()) + " " + d.kind_name() +
+                    " found: a scan of several trees; reconstructing the one nearest " + where + " (at " + pos + ", " +
+                    std::to_string(cloud.size()) + " of " + std::to_string(before) +
+                    " points, the others' nearer points dropped); cut the tree out first (e.g. with CloudCompare's "
+                    "segment tool) for a clean result");
+  ctx.report.set("trees/kept_points", cloud.size());
+  ctx.report.set("trees/kept_x", at.x());
+  ctx.report.set("trees/kept_y", at.y());
+}
+
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
                    const std::string& skeleton_source, const FitArgs& a, Context& ctx) {
   FitOptions fo;
@@ -134,7 +171,14 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   ctx.report.set("mesh/non_manifold_edges", topo.non_manifold_edges);
   ctx.report.set("mesh/components", topo.components);
   const CylinderModel qsm = fit_cylinder_model(fit);
-  const TreeSummary summary = qsm.summary();
+  TreeSummary summary = qsm.summary();
+  {
+    // Crown figures from the points (eval/crown.h); only the stem's place and radius come from the fit.
+    auto s = ctx.report.stage("crown");
+    const std::optional<CrownMetrics> crown = crown_metrics(cloud, stem_axis(qsm));
+    set_crown(summary, crown);
+    if (!crown) ctx.progress.warn(cloud_source + ": no crown base found (the points never spread away from the stem); crown figures are NaN");
+  }
   ctx.report.set("qsm/cylinders", qsm.size());
   ctx.report.set("qsm/total_volume_m3", summary.total_volume);
   ctx.report.set("qsm/trunk_volume_m3", summary.trunk_volume);
@@ -144,6 +188,12 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   ctx.report.set("qsm/branches", summary.branch_count);
   ctx.report.set("qsm/max_branch_order", summary.max_branch_order);
   ctx.report.set("qsm/branch_length_m", summary.branch_length);
+  auto number_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+  ctx.report.set("qsm/crown_base_height_m", number_or_null(summary.crown_base_height));
+  ctx.report.set("qsm/crown_projection_area_convex_m2", number_or_null(summary.crown_projection_area_convex));
+  ctx.report.set("qsm/crown_projection_area_concave_m2", number_or_null(summary.crown_projection_area_concave));
+  ctx.report.set("qsm/crown_diameter_mean_m", number_or_null(summary.crown_diameter_mean));
+  ctx.report.set("qsm/crown_volume_m3", number_or_null(summary.crown_volume));
   Mesh error_map;
   if (!a.error_map.empty()) {
     auto s = ctx.report.stage("error_map");
@@ -186,6 +236,11 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
                 summary.total_volume, summary.trunk_volume, summary.branch_volume, summary.height,
                 std::isfinite(summary.dbh) ? (std::to_string(std::lround(summary.dbh * 1000)) + " mm").c_str() : "-",
                 summary.branch_count);
+    if (std::isfinite(summary.crown_base_height)) {
+      std::printf("crown: base %.2f m, projection %.1f m2 (concave %.1f), mean diameter %.2f m, volume %.0f m3\n",
+                  summary.crown_base_height, summary.crown_projection_area_convex,
+                  summary.crown_projection_area_concave, summary.crown_diameter_mean, summary.crown_volume);
+    }
     std::printf("mesh: %zu triangles%s -> %s\n", mesh.triangle_count(), topo.closed() ? ", closed" : "",
                 a.output.c_str());
   }

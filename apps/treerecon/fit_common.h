@@ -31,6 +31,10 @@ std::optional<double> units_factor(const FitArgs& args);
 // Reads a cloud (non-finite points dropped and counted), applies --units or warns when the
 // extent does not look like metres.
 PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& args, Context& ctx);
+// A scan of several trees (cloud/trees.h): warns, and keeps only the tree nearest the cloud's
+// centre (or `root`, when given; world coordinates). A single tree is left as it is.
+void keep_one_tree(PointCloud& cloud, const std::string& source, const std::optional<Eigen::Vector3d>& root,
+                   std::uint64_t seed, Context& ctx);
 // Fits, meshes, measures (surface distances when a report is written) and writes.
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
                    const std::string& skeleton_source, const FitArgs& args, Context& ctx);

@@ -161,6 +161,12 @@ void write_tree_summary(const std::string& path, const TreeSummary& s) {
       const std::string name = "volume_order_" + std::to_string(k) + "_m3";
       row(name.c_str(), s.volume_by_order[k]);
     }
+    // Appended after the per-order rows so the earlier rows keep their places.
+    row("crown_base_height_m", s.crown_base_height);
+    row("crown_projection_area_convex_m2", s.crown_projection_area_convex);
+    row("crown_projection_area_concave_m2", s.crown_projection_area_concave);
+    row("crown_diameter_mean_m", s.crown_diameter_mean);
+    row("crown_volume_m3", s.crown_volume);
     out << text;
   });
 }

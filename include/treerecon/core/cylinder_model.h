@@ -44,6 +44,13 @@ struct TreeSummary {
   // NaN when the stem is shorter than 1.3 m.
   double dbh = std::numeric_limits<double>::quiet_NaN();
   std::vector<double> volume_by_order;  // m^3, index = branch order
+  // Crown figures, measured on the tree's points (eval/crown.h, docs/fit.md); NaN when not
+  // measured or no crown was found. summary() leaves them NaN.
+  double crown_base_height = std::numeric_limits<double>::quiet_NaN();        // m above the base
+  double crown_projection_area_convex = std::numeric_limits<double>::quiet_NaN();   // m^2
+  double crown_projection_area_concave = std::numeric_limits<double>::quiet_NaN();  // m^2
+  double crown_diameter_mean = std::numeric_limits<double>::quiet_NaN();      // m
+  double crown_volume = std::numeric_limits<double>::quiet_NaN();             // m^3, convex hull
 };
 
 class CylinderModel {
