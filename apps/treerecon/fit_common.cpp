@@ -173,11 +173,14 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   const CylinderModel qsm = fit_cylinder_model(fit);
   TreeSummary summary = qsm.summary();
   {
-    // Crown figures from the points (eval/crown.h); only the stem's place and radius come from the fit.
+    // Crown figures from the points (eval/crown.h); the fit gives only a first guess of the stem's place.
     auto s = ctx.report.stage("crown");
     const std::optional<CrownMetrics> crown = crown_metrics(cloud, stem_axis(qsm));
     set_crown(summary, crown);
-    if (!crown) ctx.progress.warn(cloud_source + ": no crown base found (the points never spread away from the stem); crown figures are NaN");
+    if (!crown) {
+      ctx.progress.warn(cloud_source +
+                        ": no crown base found (the points never spread away from the stem); crown figures are NaN");
+    }
   }
   ctx.report.set("qsm/cylinders", qsm.size());
   ctx.report.set("qsm/total_volume_m3", summary.total_volume);

@@ -14,29 +14,29 @@ namespace treerecon {
 namespace {
 
 // Trunks: the band where stems are bare in most stands, above ground clutter and below crowns.
-constexpr double kBandLow = 1.0;              // m above the ground
-constexpr double kBandHigh = 2.0;             // m
-constexpr double kStemBelowLow = 0.3;         // m: the stem must show again between this and kBandLow
-constexpr double kBelowMargin = 0.3;          // m around a trunk's footprint for the stem below
+constexpr double kBandLow = 1.0;       // m above the ground
+constexpr double kBandHigh = 2.0;      // m
+constexpr double kStemBelowLow = 0.3;  // m: the stem must show again between this and kBandLow
+constexpr double kBelowMargin = 0.3;   // m around a trunk's footprint for the stem below
 constexpr std::size_t kMinBelowPoints = 5;
-constexpr double kMaxTrunkWidth = 1.2;        // m: wider clusters are crowns, shrubs or walls
+constexpr double kMaxTrunkWidth = 1.2;  // m: wider clusters are crowns, shrubs or walls
 constexpr std::size_t kMinTrunkPoints = 10;
-constexpr int kBandSlices = 4;                // a trunk fills at least kMinFilledSlices of them
+constexpr int kBandSlices = 4;  // a trunk fills at least kMinFilledSlices of them
 constexpr int kMinFilledSlices = 3;
-constexpr double kLinkSpacings = 4.0;         // horizontal link of band points, in spacings ...
+constexpr double kLinkSpacings = 4.0;  // horizontal link of band points, in spacings ...
 constexpr double kMinLink = 0.05, kMaxLink = 0.3;  // ... clamped (m)
-constexpr double kForkDistance = 1.25;        // m: trunks closer than this are one tree's forks
+constexpr double kForkDistance = 1.25;  // m: trunks closer than this are one tree's forks
 // Crowns.
-constexpr double kChmCell = 1.0;              // m
-constexpr int kTopWindow = 2;                 // cells each side: a top is the highest of 5 x 5
-constexpr double kMinTopShare = 0.5;          // of the tallest top's height
-constexpr double kMinTopHeight = 2.0;         // m above the ground
-constexpr double kCrownDipShare = 0.25;       // a dip deeper than this share of the lower top separates
-constexpr double kProfileStep = 0.5;          // m between canopy samples along a line of two tops
-constexpr double kLowQuantile = 0.0005;       // the ground without a plane: this quantile of heights
+constexpr double kChmCell = 1.0;         // m
+constexpr int kTopWindow = 2;            // cells each side: a top is the highest of 5 x 5
+constexpr double kMinTopShare = 0.5;     // of the tallest top's height
+constexpr double kMinTopHeight = 2.0;    // m above the ground
+constexpr double kCrownDipShare = 0.25;  // a dip deeper than this share of the lower top separates
+constexpr double kProfileStep = 0.5;     // m between canopy samples along a line of two tops
+constexpr double kLowQuantile = 0.0005;  // the ground without a plane: this quantile of heights
 // Lower clouds are one small tree (or not in metres, like normalised Y-up photogrammetry read
 // as Z-up): a trunk band 1-2 m up means nothing there.
-constexpr double kMinStandHeight = 3.0;       // m of vertical extent
+constexpr double kMinStandHeight = 3.0;  // m of vertical extent
 
 struct Heights {
   std::vector<double> h;  // per point, above the ground
@@ -55,7 +55,8 @@ Heights heights_above_ground(const PointCloud& cloud, std::uint64_t seed) {
     std::vector<bool> keep(pts.size(), true);
     const GroundResult g = remove_ground(pts, go, keep);
     if (g.found) {
-      for (std::size_t i = 0; i < pts.size(); ++i) out.h[i] = g.normal.dot(pts[i].cast<double>()) + g.offset;
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        out.h[i] = g.normal.dot(pts[i].cast<double>()) + g.offset;
       return out;
     }
   }
@@ -68,7 +69,8 @@ Heights heights_above_ground(const PointCloud& cloud, std::uint64_t seed) {
   return out;
 }
 
-std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights& hg, std::uint64_t seed) {
+std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights& hg,
+                                         std::uint64_t seed) {
   const auto& pts = cloud.positions();
   std::vector<Eigen::Vector3f> band;
   std::vector<double> band_h;
@@ -85,11 +87,13 @@ std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights&
   const KdTree band_tree(band);
   const double spacing = estimate_spacing(band_tree, 2000, seed);
   const double link = std::clamp(kLinkSpacings * spacing, kMinLink, kMaxLink);
-  const std::vector<std::int32_t> label = grid_cluster_labels(band, link, std::vector<bool>(band.size(), true));
+  const std::vector<std::int32_t> label =
+      grid_cluster_labels(band, link, std::vector<bool>(band.size(), true));
   std::int32_t n = 0;
   for (std::int32_t l : label) n = std::max(n, l + 1);
   struct Cluster {
-    Eigen::Vector2d lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    Eigen::Vector2d lo{std::numeric_limits<double>::infinity(),
+                       std::numeric_limits<double>::infinity()};
     Eigen::Vector2d hi = -lo;
     Eigen::Vector2d sum = Eigen::Vector2d::Zero();
     std::size_t points = 0;
@@ -103,8 +107,9 @@ std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights&
     c.hi = c.hi.cwiseMax(p);
     c.sum += p;
     ++c.points;
-    const int s = std::clamp(static_cast<int>((band_h[i] - kBandLow) / (kBandHigh - kBandLow) * kBandSlices), 0,
-                             kBandSlices - 1);
+    const int s =
+        std::clamp(static_cast<int>((band_h[i] - kBandLow) / (kBandHigh - kBandLow) * kBandSlices),
+                   0, kBandSlices - 1);
     c.slices |= 1 << s;
   }
   std::vector<Eigen::Vector2d> trunks;
@@ -118,7 +123,9 @@ std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights&
     const double reach = 0.5 * (c.hi - c.lo).norm() + kBelowMargin;
     std::size_t under = 0;
     for (std::size_t i : below) {
-      if ((Eigen::Vector2d(pts[i].x(), pts[i].y()) - centre).norm() <= reach && ++under >= kMinBelowPoints) break;
+      if ((Eigen::Vector2d(pts[i].x(), pts[i].y()) - centre).norm() <= reach &&
+          ++under >= kMinBelowPoints)
+        break;
     }
     if (under < kMinBelowPoints) continue;
     trunks.push_back(c.sum / static_cast<double>(c.points));
@@ -127,7 +134,8 @@ std::vector<Eigen::Vector2d> find_trunks(const PointCloud& cloud, const Heights&
   UnionFind uf(trunks.size());
   for (std::size_t i = 0; i < trunks.size(); ++i) {
     for (std::size_t j = i + 1; j < trunks.size(); ++j) {
-      if ((trunks[i] - trunks[j]).norm() < kForkDistance) uf.unite(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j));
+      if ((trunks[i] - trunks[j]).norm() < kForkDistance)
+        uf.unite(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j));
     }
   }
   std::vector<Eigen::Vector2d> merged;
@@ -154,7 +162,10 @@ std::vector<Eigen::Vector2d> find_crowns(const PointCloud& cloud, const Heights&
   const int w = static_cast<int>(std::floor((box.max().x() - box.min().x()) / kChmCell)) + 1;
   const int h = static_cast<int>(std::floor((box.max().y() - box.min().y()) / kChmCell)) + 1;
   std::vector<double> chm(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0.0);
-  auto at = [&](int x, int y) -> double& { return chm[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)]; };
+  auto at = [&](int x, int y) -> double& {
+    return chm[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
+               static_cast<std::size_t>(x)];
+  };
   auto cell_of = [&](const Eigen::Vector2d& p) {
     return Eigen::Vector2i(std::clamp(static_cast<int>((p.x() - lo.x()) / kChmCell), 0, w - 1),
                            std::clamp(static_cast<int>((p.y() - lo.y()) / kChmCell), 0, h - 1));
@@ -167,12 +178,16 @@ std::vector<Eigen::Vector2d> find_crowns(const PointCloud& cloud, const Heights&
   const std::vector<double> raw = chm;
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
-      if (raw[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)] > 0) continue;
+      if (raw[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
+              static_cast<std::size_t>(x)] > 0)
+        continue;
       double m = 0;
       for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
           const int xx = x + dx, yy = y + dy;
-          if (xx >= 0 && yy >= 0 && xx < w && yy < h) m = std::max(m, raw[static_cast<std::size_t>(yy) * static_cast<std::size_t>(w) + static_cast<std::size_t>(xx)]);
+          if (xx >= 0 && yy >= 0 && xx < w && yy < h)
+            m = std::max(m, raw[static_cast<std::size_t>(yy) * static_cast<std::size_t>(w) +
+                                static_cast<std::size_t>(xx)]);
         }
       }
       at(x, y) = m;
@@ -212,20 +227,24 @@ std::vector<Eigen::Vector2d> find_crowns(const PointCloud& cloud, const Heights&
         const Eigen::Vector2i c = cell_of(a + (b - a) * (static_cast<double>(s) / steps));
         deepest = std::min(deepest, at(c.x(), c.y()));
       }
-      if (lower - deepest <= kCrownDipShare * lower) uf.unite(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j));
+      if (lower - deepest <= kCrownDipShare * lower)
+        uf.unite(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j));
     }
   }
   // One position per crown: its highest top.
   std::vector<int> best(tops.size(), -1);
   for (std::size_t i = 0; i < tops.size(); ++i) {
     const std::uint32_t r = uf.find(static_cast<std::uint32_t>(i));
-    if (best[r] < 0 || at(tops[i].x(), tops[i].y()) > at(tops[static_cast<std::size_t>(best[r])].x(), tops[static_cast<std::size_t>(best[r])].y())) {
+    if (best[r] < 0 ||
+        at(tops[i].x(), tops[i].y()) > at(tops[static_cast<std::size_t>(best[r])].x(),
+                                          tops[static_cast<std::size_t>(best[r])].y())) {
       best[r] = static_cast<int>(i);
     }
   }
   std::vector<Eigen::Vector2d> crowns;
   for (std::size_t i = 0; i < tops.size(); ++i) {
-    if (uf.find(static_cast<std::uint32_t>(i)) == i) crowns.push_back(centre(tops[static_cast<std::size_t>(best[i])]));
+    if (uf.find(static_cast<std::uint32_t>(i)) == i)
+      crowns.push_back(centre(tops[static_cast<std::size_t>(best[i])]));
   }
   return crowns;
 }
@@ -234,9 +253,12 @@ std::vector<Eigen::Vector2d> find_crowns(const PointCloud& cloud, const Heights&
 
 const char* TreeDetection::kind_name() const noexcept {
   switch (kind) {
-    case Kind::Trunks: return "trunks";
-    case Kind::Crowns: return "crowns";
-    case Kind::None: break;
+    case Kind::Trunks:
+      return "trunks";
+    case Kind::Crowns:
+      return "crowns";
+    case Kind::None:
+      break;
   }
   return "trees";
 }
@@ -253,7 +275,8 @@ TreeDetection detect_trees(const PointCloud& cloud, std::uint64_t seed) {
     d.kind = d.trees.empty() ? TreeDetection::Kind::None : TreeDetection::Kind::Crowns;
   }
   const Aabb3f box = cloud.bounds();
-  const Eigen::Vector2d mid(0.5 * (box.min().x() + box.max().x()), 0.5 * (box.min().y() + box.max().y()));
+  const Eigen::Vector2d mid(0.5 * (box.min().x() + box.max().x()),
+                            0.5 * (box.min().y() + box.max().y()));
   double best = std::numeric_limits<double>::infinity();
   for (std::size_t k = 0; k < d.trees.size(); ++k) {
     const double dist = (d.trees[k] - mid).norm();
@@ -265,7 +288,8 @@ TreeDetection detect_trees(const PointCloud& cloud, std::uint64_t seed) {
   return d;
 }
 
-std::vector<bool> tree_points(const PointCloud& cloud, const TreeDetection& detection, std::size_t index) {
+std::vector<bool> tree_points(const PointCloud& cloud, const TreeDetection& detection,
+                              std::size_t index) {
   const auto& pts = cloud.positions();
   std::vector<bool> keep(pts.size(), true);
   if (detection.trees.size() < 2) return keep;

@@ -1,25 +1,28 @@
 #include "treerecon/eval/crown.h"
 
+#include <libqhull_r/qhull_ra.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <string>
-
-#include <libqhull_r/qhull_ra.h>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 namespace treerecon {
 
 namespace {
 
 constexpr std::size_t kMinCrownPoints = 10;  // fewer points make no hull worth a figure
-constexpr std::size_t kMinOffStemPoints = 5;  // a band needs this many points away from the stem ...
-constexpr double kMinOffStemShare = 0.1;      // ... and this share of its points
-constexpr double kFallbackAxisBand = 1.0;     // m: lowest points that place a missing stem axis
-constexpr double kStemSearch = 1.0;           // m around the axis for the stem radius
-constexpr double kConcaveSpacingFactor = 3.0;  // concave length >= this x projected point spacing ...
-constexpr double kConcaveMinLength = 0.4;      // ... and >= this (m; the oak's database areas within 3 %)
+constexpr std::size_t kMinOffStemPoints =
+    5;                                     // a band needs this many points away from the stem ...
+constexpr double kMinOffStemShare = 0.1;   // ... and this share of its points
+constexpr double kFallbackAxisBand = 1.0;  // m: lowest points that place a missing stem axis
+constexpr double kStemSearch = 1.0;        // m around the axis for the stem radius
+constexpr double kConcaveSpacingFactor =
+    3.0;  // concave length >= this x projected point spacing ...
+constexpr double kConcaveMinLength =
+    0.4;  // ... and >= this (m; the oak's database areas within 3 %)
 constexpr double kConcaveCellsPerLength = 5.0;  // raster cells across the concave length
 constexpr int kMaxRasterCells = 4000;           // per side: caps the raster's memory
 
@@ -94,8 +97,9 @@ StemAxis stem_axis(const CylinderModel& model) {
     if (c.branch == 0) stem.push_back(&c);
   }
   if (stem.empty()) return s;
-  std::sort(stem.begin(), stem.end(),
-            [](const QsmCylinder* x, const QsmCylinder* y) { return x->position_in_branch < y->position_in_branch; });
+  std::sort(stem.begin(), stem.end(), [](const QsmCylinder* x, const QsmCylinder* y) {
+    return x->position_in_branch < y->position_in_branch;
+  });
   for (const QsmCylinder* c : stem) s.points.push_back(c->start);
   s.points.push_back(stem.back()->end());
   return s;
@@ -110,7 +114,8 @@ Spread convex_spread(const std::vector<Eigen::Vector2d>& points) {
   c /= static_cast<double>(points.size());
   std::vector<cv::Point2f> pts;
   pts.reserve(points.size());
-  for (const auto& p : points) pts.emplace_back(static_cast<float>(p.x() - c.x()), static_cast<float>(p.y() - c.y()));
+  for (const auto& p : points)
+    pts.emplace_back(static_cast<float>(p.x() - c.x()), static_cast<float>(p.y() - c.y()));
   std::vector<cv::Point2f> hull;
   cv::convexHull(pts, hull);
   if (hull.size() < 3) return s;
@@ -160,7 +165,8 @@ double convex_hull_volume(const std::vector<Eigen::Vector3d>& points) {
   qh_zero(qh, sink.get());
   char cmd[] = "qhull Qt";
   double volume = 0.0;
-  const int code = qh_new_qhull(qh, 3, static_cast<int>(points.size()), coords.data(), False, cmd, nullptr, sink.get());
+  const int code = qh_new_qhull(qh, 3, static_cast<int>(points.size()), coords.data(), False, cmd,
+                                nullptr, sink.get());
   if (code == 0) {
     qh_getarea(qh, qh->facet_list);
     volume = qh->totvol;
@@ -171,7 +177,8 @@ double convex_hull_volume(const std::vector<Eigen::Vector3d>& points) {
   return std::isfinite(volume) && volume > 0 ? volume : 0.0;
 }
 
-std::optional<CrownMetrics> crown_metrics(const PointCloud& cloud, const StemAxis& stem, const CrownOptions& o) {
+std::optional<CrownMetrics> crown_metrics(const PointCloud& cloud, const StemAxis& stem,
+                                          const CrownOptions& o) {
   if (cloud.size() < kMinCrownPoints) return std::nullopt;
   const Frame f(cloud.up());
   const auto& pos = cloud.positions();
@@ -231,7 +238,8 @@ std::optional<CrownMetrics> crown_metrics(const PointCloud& cloud, const StemAxi
 
   // Per band: points, points away from the stem, and the lowest of those.
   const double band = o.band > 0 ? o.band : 0.5;
-  const std::size_t bands = static_cast<std::size_t>(std::max(0.0, std::floor((h_max - base) / band))) + 1;
+  const std::size_t bands =
+      static_cast<std::size_t>(std::max(0.0, std::floor((h_max - base) / band))) + 1;
   // The stem's centre per band: the median of the band's points within reach of the axis (or
   // of the band below's centre, which follows a leaning stem the model or a vertical missed).
   std::vector<std::vector<std::size_t>> in_band(bands);
@@ -272,7 +280,8 @@ std::optional<CrownMetrics> crown_metrics(const PointCloud& cloud, const StemAxi
     }
   }
   auto is_crown = [&](std::size_t k) {
-    return off[k] >= kMinOffStemPoints && static_cast<double>(off[k]) >= kMinOffStemShare * static_cast<double>(total[k]);
+    return off[k] >= kMinOffStemPoints &&
+           static_cast<double>(off[k]) >= kMinOffStemShare * static_cast<double>(total[k]);
   };
   std::optional<std::size_t> first;
   const auto window = static_cast<std::size_t>(std::max(1, o.sustain_window));

@@ -17,7 +17,8 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 
 // A stem of radius r from (at, z0) along `dir` for `length` (surface points, ~2 cm apart).
-void add_stem(PointCloud& c, std::mt19937& rng, Eigen::Vector3d at, Eigen::Vector3d dir, double r, double length) {
+void add_stem(PointCloud& c, std::mt19937& rng, Eigen::Vector3d at, Eigen::Vector3d dir, double r,
+              double length) {
   std::uniform_real_distribution<double> u(0, 1);
   dir.normalize();
   const Eigen::Vector3d e1 = dir.unitOrthogonal(), e2 = dir.cross(e1);
@@ -134,10 +135,12 @@ TEST_P(TreesSharedSingle, NeverSeveral) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Real, TreesSharedSingle,
-                         ::testing::Values("adtree_tiny.xyz", "adtree_tree1.xyz", "adtree_tree13.xyz",
-                                           "adtree_tree30.xyz", "ahn4_street_tree.las", "archi_tree2.las",
+                         ::testing::Values("adtree_tiny.xyz", "adtree_tree1.xyz",
+                                           "adtree_tree13.xyz", "adtree_tree30.xyz",
+                                           "ahn4_street_tree.las", "archi_tree2.las",
                                            "ginkgo_poplar_sapling.txt", "pytlidar_tree2.las",
-                                           "pytreedb_oak_als_leafon.las", "pytreedb_oak_uls_leafoff.las",
+                                           "pytreedb_oak_als_leafon.las",
+                                           "pytreedb_oak_uls_leafoff.las",
                                            "pytreedb_oak_uls_leafon.las", "treels_pine.las",
                                            "treels_spruce.las", "voxr_tree.asc"));
 
@@ -151,7 +154,8 @@ TEST_P(TreesSharedPlot, Several) {
   std::printf("%s: %zu %s\n", GetParam(), d.count(), d.kind_name());
 }
 
-INSTANTIATE_TEST_SUITE_P(Real, TreesSharedPlot, ::testing::Values("treels_pine_plot.las", "lidr_forest_plot.las"));
+INSTANTIATE_TEST_SUITE_P(Real, TreesSharedPlot,
+                         ::testing::Values("treels_pine_plot.las", "lidr_forest_plot.las"));
 
 }  // namespace
 }  // namespace treerecon

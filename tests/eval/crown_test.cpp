@@ -8,10 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
-
-#include <nlohmann/json.hpp>
 
 #include "test_util.h"
 #include "treerecon/cloud/clean.h"
@@ -34,7 +33,8 @@ void add_stem(PointCloud& c, std::mt19937& rng, double r, double top, Eigen::Vec
 }
 
 // Points filling an ellipsoid (semi-axes ax, by, cz) centred at `c`.
-void add_ellipsoid(PointCloud& cloud, std::mt19937& rng, Eigen::Vector3d c, double ax, double by, double cz, int n) {
+void add_ellipsoid(PointCloud& cloud, std::mt19937& rng, Eigen::Vector3d c, double ax, double by,
+                   double cz, int n) {
   std::uniform_real_distribution<double> u(-1, 1);
   for (int k = 0; k < n;) {
     const Eigen::Vector3d p(u(rng), u(rng), u(rng));
@@ -189,8 +189,8 @@ TEST(CrownShared, OakLeafOffAgainstTreeDatabase) {
   TREERECON_REQUIRE_SHARED(path);
   Progress progress(true);
   Report report;
-  PointCloud cloud = clean_point_cloud(CleanInput{read_point_cloud(path), path, 0}, std::nullopt, CleanOptions{},
-                                       progress, report);
+  PointCloud cloud = clean_point_cloud(CleanInput{read_point_cloud(path), path, 0}, std::nullopt,
+                                       CleanOptions{}, progress, report);
   const auto m = crown_metrics(cloud, StemAxis{});
   ASSERT_TRUE(m);
   EXPECT_NEAR(m->base_height, 4.85, 1.0);
@@ -205,8 +205,8 @@ TEST(CrownShared, OakLeafOffCloudCliTargets) {
   const std::string path = test::shared_data("clouds/pytreedb_oak_uls_leafoff.las");
   TREERECON_REQUIRE_SHARED(path);
   const fs::path d = test::temp_dir();
-  const auto r = test::run_cli("cloud " + path + " -o " + (d / "t.obj").string() + " --qsm " + (d / "q.csv").string() +
-                               " --report " + (d / "r.json").string());
+  const auto r = test::run_cli("cloud " + path + " -o " + (d / "t.obj").string() + " --qsm " +
+                               (d / "q.csv").string() + " --report " + (d / "r.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::ifstream in(d / "r.json");
   const auto q = nlohmann::json::parse(in)["metrics"]["qsm"];

@@ -1,6 +1,7 @@
 #pragma once
 // Several trees in one scan (a plot, or a tree cut out with its neighbours): `treerecon cloud`
-// reconstructs one tree, so it looks for more than one first (docs/fit.md, "Several trees in one scan").
+// reconstructs one tree, so it looks for more than one first (docs/fit.md, "Several trees in one
+// scan").
 //   trunks  terrestrial scans: points in a band 1.0-2.0 m above the ground (the RANSAC ground
 //           plane of cloud/ground.h, else the lowest point), clustered horizontally; a cluster
 //           is a trunk when it is narrow (<= 1.2 m), fills the band's height and the stem goes
@@ -36,6 +37,7 @@ TreeDetection detect_trees(const PointCloud& cloud, std::uint64_t seed = 1);
 
 // Keep-mask of the points horizontally nearer to tree `index` than to any other (a Voronoi
 // cut around its trunk or top).
-std::vector<bool> tree_points(const PointCloud& cloud, const TreeDetection& detection, std::size_t index);
+std::vector<bool> tree_points(const PointCloud& cloud, const TreeDetection& detection,
+                              std::size_t index);
 
 }  // namespace treerecon

@@ -41,27 +41,27 @@ struct StemAxis {
 StemAxis stem_axis(const CylinderModel& model);
 
 struct CrownOptions {
-  double band = 0.5;                 // m, height band of the crown-base search
-  double spread_factor = 2.5;        // off-stem = farther than this x stem radius from the axis ...
-  double min_clearance = 0.3;        // ... and than stem radius + this (m)
-  int sustain_window = 4;            // of this band and the ones above it, in a window of this many ...
-  int sustain_bands = 3;             // ... this many must be off-stem (one gap between branches is fine)
+  double band = 0.5;           // m, height band of the crown-base search
+  double spread_factor = 2.5;  // off-stem = farther than this x stem radius from the axis ...
+  double min_clearance = 0.3;  // ... and than stem radius + this (m)
+  int sustain_window = 4;      // of this band and the ones above it, in a window of this many ...
+  int sustain_bands = 3;       // ... this many must be off-stem (one gap between branches is fine)
   // Concave hull length; <= 0: derived, max(3 x projected point spacing sqrt(convex area /
   // crown points), 0.4 m).
   double concave_length = 0.0;
 };
 
 struct CrownMetrics {
-  double base = 0.0;                  // m along the up axis, relative to the cloud's origin: the tree's base
-  double base_height = 0.0;           // m above the base
+  double base = 0.0;         // m along the up axis, relative to the cloud's origin: the tree's base
+  double base_height = 0.0;  // m above the base
   double projection_area_convex = 0.0;   // m^2
   double projection_area_concave = 0.0;  // m^2
-  double diameter_max = 0.0;          // m, longest spread
-  double diameter_perpendicular = 0.0;  // m, spread perpendicular to it
-  double diameter_mean = 0.0;         // m
-  double volume = 0.0;                // m^3, convex hull
-  double concave_length = 0.0;        // m, the length used for the concave hull
-  std::size_t points = 0;             // crown points
+  double diameter_max = 0.0;             // m, longest spread
+  double diameter_perpendicular = 0.0;   // m, spread perpendicular to it
+  double diameter_mean = 0.0;            // m
+  double volume = 0.0;                   // m^3, convex hull
+  double concave_length = 0.0;           // m, the length used for the concave hull
+  std::size_t points = 0;                // crown points
 };
 
 // Empty when the cloud has too few points or no crown base is found (the points never leave
