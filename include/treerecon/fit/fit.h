@@ -61,7 +61,7 @@ struct FitOptions {
   // ... when the points form a shell around the axis: their lower quartile distance at least
   // axis_shell x the median (bark with noise well below the radius: ~0.9; a clump of twigs or
   // foliage filling a disc: 0.64-0.71, which says nothing of a branch radius).
-  double axis_shell = 0.75;
+  double axis_shell = 0.6;
   // A circle wider than circle_support x the 90th percentile distance of the node's own points
   // to the axis (+ support_margin) is not of this node (sparse airborne scans: a 66 cm circle
   // through crown points at a trunk whose own points lie within 10-20 cm of it). The outer
