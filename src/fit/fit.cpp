@@ -661,6 +661,42 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         fill(list, values, any_kept ? anchor : 0);
         for (std::size_t k = any_kept ? anchor + 1 : 0; k < m; ++k) slice(k).added = false;
       }
+      // Between and before the kept circles the interpolation is a guess too: a node with shell
+      // evidence takes it (window-median smoothed), within the radii of the kept nodes around it
+      // (before the first: at most (1 + consistency) x its radius).
+      if (any_kept) {
+        std::vector<std::size_t> kept_sorted = known;
+        std::sort(kept_sorted.begin(), kept_sorted.end());
+        std::vector<bool> is_kept(m, false);
+        for (std::size_t k : kept_sorted) is_kept[k] = true;
+        std::vector<std::size_t> gap;
+        for (std::size_t k = 0; k < anchor; ++k) {
+          if (is_kept[k]) continue;
+          const FitSlice& sl = slice(k);
+          if (sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
+              sl.axis_inner >= o.axis_shell * sl.axis_radius && sl.verdict != SweepVerdict::InsideBranch &&
+              !(lateral && inside_swept(pos(k)))) {
+            gap.push_back(k);
+          }
+        }
+        std::vector<double> gap_r(gap.size());
+        for (std::size_t q = 0; q < gap.size(); ++q) {
+          std::vector<double> win;
+          for (std::size_t j : gap) {
+            if ((j > gap[q] ? j - gap[q] : gap[q] - j) <= w) win.push_back(slice(j).axis_radius);
+          }
+          const std::size_t k = gap[q];
+          const auto after = std::upper_bound(kept_sorted.begin(), kept_sorted.end(), k);
+          double lo = tip, hi = (1.0 + o.consistency) * v[*after];
+          if (after != kept_sorted.begin()) {
+            const double before = v[*std::prev(after)];
+            lo = std::max(tip, std::min(before, v[*after]));
+            hi = std::max(before, v[*after]);
+          }
+          gap_r[q] = std::clamp(median_of(win), std::min(lo, hi), hi);
+        }
+        for (std::size_t q = 0; q < gap.size(); ++q) v[gap[q]] = gap_r[q];
+      }
     }
     for (std::size_t k : known) {
       slice(k).consistent = true;

@@ -59,8 +59,8 @@ struct FitOptions {
   // taper.
   std::size_t min_axis_points = 5;
   // ... when the points form a shell around the axis: their lower quartile distance at least
-  // axis_shell x the median (bark with noise well below the radius: ~0.9; a clump of twigs or
-  // foliage filling a disc: 0.64-0.71, which says nothing of a branch radius).
+  // axis_shell x the median (bark with noise well below the radius: ~0.9; an axis off the centre
+  // of a thin twig by half its radius: 0.6-0.75; a uniform scatter around a line: below 0.5).
   double axis_shell = 0.6;
   // A circle wider than circle_support x the 90th percentile distance of the node's own points
   // to the axis (+ support_margin) is not of this node (sparse airborne scans: a 66 cm circle
