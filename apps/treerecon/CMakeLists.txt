@@ -9,7 +9,7 @@ set(scan_commands clean cloud edit eval fit info mesh skeleton)
 set(scan_modules treerecon::core treerecon::io treerecon::mesh treerecon::cloud treerecon::skeleton
                  treerecon::eval treerecon::fit)
 
-set(scan_sources ${CMAKE_CURRENT_SOURCE_DIR}/fit_common.cpp)
+set(scan_sources ${CMAKE_CURRENT_SOURCE_DIR}/fit_common.cpp ${CMAKE_CURRENT_SOURCE_DIR}/up_common.cpp)
 foreach(verb ${scan_commands})
   list(APPEND scan_sources ${CMAKE_CURRENT_SOURCE_DIR}/cmd_${verb}.cpp)
 endforeach()

@@ -4,6 +4,7 @@
 #include <optional>
 
 #include "command.h"
+#include "up_common.h"
 #include "treerecon/cloud/clean.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -16,7 +17,7 @@ namespace {
 struct CleanArgs {
   std::string input, second, output;
   std::vector<std::string> sor, radius;
-  std::string min_cluster, ground = "auto", voxel, voxel_mode = "average";
+  std::string min_cluster, ground = "auto", voxel, voxel_mode = "average", up = "auto";
   bool normals = false;
 };
 
@@ -100,19 +101,27 @@ static const bool registered = register_command(
       sub.add_option("--voxel-mode", a->voxel_mode, "average (mean of a cell) or closest (point nearest the centre)")
           ->check(CLI::IsMember({"average", "closest"}));
       sub.add_flag("--normals", a->normals, "Estimate normals (PCA), oriented outward from the trunk axis");
+      add_up_option(sub, a->up);
       return [a](Context& ctx) {
         const std::string ext = file_extension(a->output);
         if (ext != "ply" && ext != "xyz" && ext != "las") {
           throw InputError(a->output, "output must be .ply, .xyz or .las");
         }
         const CleanOptions options = to_options(*a);
+        check_up_option(a->up);
         CleanInput first = read_scan(a->input, ctx.report);
+        // Ground and the trunk axis are found Z-up; the second scan shares the first's frame.
+        const UpFrame frame = turn_to_z_up(first.cloud, a->up, a->input, ctx);
         std::optional<CleanInput> second;
-        if (!a->second.empty()) second = read_scan(a->second, ctx.report);
+        if (!a->second.empty()) {
+          second = read_scan(a->second, ctx.report);
+          frame.to_z_up(second->cloud);
+        }
         const std::size_t in = first.cloud.size() + (second ? second->cloud.size() : 0);
         PointCloud out = clean_point_cloud(std::move(first), std::move(second), options, ctx.progress, ctx.report);
         {
           auto s = ctx.report.stage("write");
+          frame.from_z_up(out);  // in the input's frame
           write_point_cloud(a->output, out);
         }
         if (!ctx.global.quiet) {

@@ -69,13 +69,19 @@ static const bool registered = register_command(
           if (const auto f = units_factor(a->fit)) *so.root *= *f;
         }
         CleanInput first{read_cloud_in_metres(a->input, a->fit, ctx), a->input, 0};
+        // Z-up from here on; the second scan shares the first one's frame.
+        const UpFrame frame = turn_to_z_up(first.cloud, a->fit.up, a->input, ctx);
+        if (so.root) so.root = frame.to_z_up(*so.root);
         std::optional<CleanInput> second;
-        if (!a->second.empty()) second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
+        if (!a->second.empty()) {
+          second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
+          frame.to_z_up(second->cloud);
+        }
         CleanOptions co;
         co.seed = a->fit.seed;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
         const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
-        fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx);
+        fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame);
       };
     });
 

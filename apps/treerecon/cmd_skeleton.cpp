@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "up_common.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/io/point_cloud_io.h"
@@ -15,7 +16,7 @@ namespace treerecon::cli {
 namespace {
 
 struct SkeletonArgs {
-  std::string input, output, method = "graph", root;
+  std::string input, output, method = "graph", root, up = "auto";
   std::size_t samples = 0;
   double spacing = 0;
   std::uint64_t seed = 1;
@@ -60,6 +61,7 @@ static const bool registered = register_command(
       sub.add_option("--root", a->root, "Root point X,Y,Z in the cloud's coordinates (default: lowest trunk point)");
       sub.add_option("--spacing", a->spacing, "Node spacing along branches in metres (default from the data)");
       sub.add_option("--seed", a->seed, "Seed for the random choices (L1 samples)");
+      add_up_option(sub, a->up);
       return [a](Context& ctx) {
         const std::string ext = file_extension(a->output);
         if (ext != "json" && ext != "ply") throw InputError(a->output, "output must be .json or .ply");
@@ -70,14 +72,19 @@ static const bool registered = register_command(
         if (a->spacing < 0 || !std::isfinite(a->spacing)) throw InputError("--spacing", "must be positive");
         o.node_spacing = a->spacing;
         if (!a->root.empty()) o.root = parse_point("--root", a->root);
+        check_up_option(a->up);
         PointCloud cloud;
+        UpFrame frame;
         {
           auto s = ctx.report.stage("read");
           cloud = read_point_cloud(a->input);
+          frame = turn_to_z_up(cloud, a->up, a->input, ctx);
         }
-        const Skeleton skeleton = skeletonize(cloud, a->input, o, ctx.progress, ctx.report);
+        if (o.root) o.root = frame.to_z_up(*o.root);
+        Skeleton skeleton = skeletonize(cloud, a->input, o, ctx.progress, ctx.report);
         {
           auto s = ctx.report.stage("write");
+          frame.from_z_up(skeleton);  // in the input's frame
           write_skeleton(a->output, skeleton);
         }
         if (!ctx.global.quiet) {

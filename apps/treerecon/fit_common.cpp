@@ -31,6 +31,7 @@ void add_fit_options(CLI::App& sub, FitArgs& a) {
   sub.add_option("--segments", a.segments, "Radial segments of the thickest tubes (default 16)");
   sub.add_flag("--no-recenter", a.no_recenter, "Keep skeleton nodes where they are (default: move to circle centres)");
   sub.add_option("--seed", a.seed, "Seed for the random choices (RANSAC, skeleton samples)");
+  add_up_option(sub, a.up);
 }
 
 namespace {
@@ -60,6 +61,7 @@ void check_fit_args(const FitArgs& a) {
   if (a.min_points < 3) throw InputError("--min-points", "must be at least 3");
   if (a.segments < 3 || a.segments > 256) throw InputError("--segments", "must be in 3..256");
   if (!a.units.empty()) (void)parse_length_unit(a.units);
+  check_up_option(a.up);
   // Two outputs on one path would overwrite each other.
   const std::vector<std::string> outs{a.output, a.skeleton_out, a.qsm, a.qsm.empty() ? "" : tree_summary_path(a.qsm),
                                       a.error_map};
@@ -93,7 +95,7 @@ PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& a, Conte
 }
 
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
-                   const std::string& skeleton_source, const FitArgs& a, Context& ctx) {
+                   const std::string& skeleton_source, const FitArgs& a, Context& ctx, const UpFrame& frame) {
   FitOptions fo;
   fo.tip_radius = a.tip_radius;
   fo.slice_half_width = a.slice_width;
@@ -154,28 +156,43 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     ctx.report.set("error_map/max_difference_m", dmax);
   }
   if (!ctx.global.report_path.empty()) {
-    // Outside accuracy (eval/surface_distance.h), only with --report: it costs about as much
-    // as the fit itself.
+    // Outside accuracy (eval/surface_distance.h), only with --report. Points -> surface is
+    // exact; the surface is sampled at a spacing matched to the 5 cm "invented" threshold
+    // (sampling error of the invented share < 0.5 %, docs/fit.md), which keeps it at a few
+    // per cent of the fit's time.
     auto s = ctx.report.stage("eval");
     ctx.progress.begin("fit: measuring surface distances");
-    const SurfaceDistances d = surface_distances({mesh}, cloud);
+    constexpr double kReportSampleSpacing = 0.01;        // m
+    constexpr std::size_t kReportMaxPoints = 200'000;    // seeded subset beyond this
+    const SurfaceDistances d = surface_distances(
+        {mesh}, cloud, {.sample_spacing = kReportSampleSpacing, .max_points = kReportMaxPoints, .seed = a.seed});
     ctx.progress.end();
     ctx.report.set("eval/points_to_surface_mean_m", d.points_mean);
     ctx.report.set("eval/points_to_surface_median_m", d.points_median);
     ctx.report.set("eval/points_to_surface_p95_m", d.points_p95);
     ctx.report.set("eval/surface_to_points_mean_m", d.surface_mean);
     ctx.report.set("eval/invented_surface_share", d.surface_far_share);
+    ctx.report.set("eval/points_within_2cm", d.points_near_share);
     ctx.report.set("eval/surface_area_m2", d.surface_area);
   }
   {
     auto s = ctx.report.stage("write");
+    // Back into the input's frame (identity for Z-up input).
+    frame.from_z_up(mesh);
     write_mesh(a.output, mesh);
-    if (!a.skeleton_out.empty()) write_skeleton(a.skeleton_out, fit.skeleton);
+    if (!a.skeleton_out.empty()) {
+      Skeleton out = fit.skeleton;
+      frame.from_z_up(out);
+      write_skeleton(a.skeleton_out, out);
+    }
     if (!a.qsm.empty()) {
-      write_qsm(a.qsm, qsm);
+      write_qsm(a.qsm, frame.from_z_up(qsm));
       write_tree_summary(tree_summary_path(a.qsm), summary);
     }
-    if (!a.error_map.empty()) write_mesh(a.error_map, error_map);
+    if (!a.error_map.empty()) {
+      frame.from_z_up(error_map);
+      write_mesh(a.error_map, error_map);
+    }
   }
   if (!ctx.global.quiet) {
     const FitStats& st = fit.stats;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "command.h"
+#include "up_common.h"
 #include "treerecon/core/point_cloud.h"
 #include "treerecon/core/skeleton.h"
 #include "treerecon/fit/fit.h"
@@ -14,6 +15,7 @@ namespace treerecon::cli {
 
 struct FitArgs {
   std::string output, skeleton_out, qsm, error_map, units;
+  std::string up = "auto";  // --up (up_common.h)
   int subdivide = 0;
   int segments = 16;
   double tip_radius = FitOptions{}.tip_radius;
@@ -31,8 +33,10 @@ std::optional<double> units_factor(const FitArgs& args);
 // Reads a cloud (non-finite points dropped and counted), applies --units or warns when the
 // extent does not look like metres.
 PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& args, Context& ctx);
-// Fits, meshes, measures (surface distances when a report is written) and writes.
+// Fits, meshes, measures (surface distances when a report is written) and writes. `cloud` and
+// `skeleton` are Z-up; the outputs are turned back by `frame` into the input's frame.
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
-                   const std::string& skeleton_source, const FitArgs& args, Context& ctx);
+                   const std::string& skeleton_source, const FitArgs& args, Context& ctx,
+                   const UpFrame& frame = UpFrame());
 
 }  // namespace treerecon::cli

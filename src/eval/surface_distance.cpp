@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 #include <tbb/parallel_for.h>
 
@@ -18,7 +19,6 @@ struct Triangle {
 struct Samples {
   std::vector<Triangle> triangles;
   std::vector<Eigen::Vector3f> points;
-  std::vector<std::uint32_t> triangle_of;
   std::vector<float> weight;  // area represented by each sample
   double area = 0.0;
   double spacing = 0.0;
@@ -45,8 +45,9 @@ Eigen::Vector3f closest_on_triangle(const Eigen::Vector3f& p, const Triangle& t)
   return t.a + ab * (vb * denom) + ac * (vc * denom);
 }
 
+// The triangles in the cloud's frame, and (with `sample`) area samples on them.
 Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& origin,
-                       const SurfaceDistanceOptions& o) {
+                       const SurfaceDistanceOptions& o, bool sample = true) {
   Samples s;
   for (const Mesh& m : meshes) {
     const Eigen::Vector3f shift = (m.origin - origin).cast<float>();
@@ -58,19 +59,22 @@ Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& o
       s.triangles.push_back(t);
     }
   }
-  if (s.triangles.empty() || !(s.area > 0.0)) return s;
+  if (!sample || s.triangles.empty() || !(s.area > 0.0)) return s;
   double spacing = std::max(o.sample_spacing, 1e-6);
   if (s.area / (spacing * spacing) > static_cast<double>(o.max_samples))
     spacing = std::sqrt(s.area / static_cast<double>(o.max_samples));
   s.spacing = spacing;
   const double per_area = 1.0 / (spacing * spacing);
+  const auto weight = static_cast<float>(1.0 / per_area);
   Rng rng(o.seed);
   for (std::size_t i = 0; i < s.triangles.size(); ++i) {
     const Triangle& t = s.triangles[i];
     const double area = 0.5 * static_cast<double>((t.b - t.a).cross(t.c - t.a).norm());
     if (!(area > 0.0)) continue;
-    // Every triangle gets at least one sample, so thin features are never missed.
-    const auto n = std::max<std::size_t>(1, static_cast<std::size_t>(area * per_area + rng.uniform()));
+    // Stochastic rounding of area x density: the expected count is proportional to the area,
+    // so equal sample weights are unbiased. (A minimum of one sample per triangle cost more
+    // samples than the area needs on tube meshes, whose tips have many tiny triangles.)
+    const auto n = static_cast<std::size_t>(area * per_area + rng.uniform());
     for (std::size_t k = 0; k < n; ++k) {
       double u = rng.uniform(), v = rng.uniform();
       if (u + v > 1.0) {
@@ -78,54 +82,158 @@ Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& o
         v = 1.0 - v;
       }
       s.points.push_back(t.a + (t.b - t.a) * static_cast<float>(u) + (t.c - t.a) * static_cast<float>(v));
-      s.triangle_of.push_back(static_cast<std::uint32_t>(i));
-      s.weight.push_back(static_cast<float>(area / static_cast<double>(n)));
+      s.weight.push_back(weight);
+    }
+  }
+  if (s.points.empty()) {
+    // A surface smaller than one sample's share of area: its centroids stand for it.
+    for (const Triangle& t : s.triangles) {
+      s.points.push_back((t.a + t.b + t.c) / 3.0f);
+      s.weight.push_back(0.5f * (t.b - t.a).cross(t.c - t.a).norm());
     }
   }
   return s;
 }
 
-// Weighted quantile of values (weights may be all equal).
-double quantile(std::vector<std::pair<float, float>> vw, double q) {
-  if (vw.empty()) return 0.0;
+// Weighted median and 95th percentile of values (one sort for both).
+std::pair<double, double> median_and_p95(std::vector<std::pair<float, float>> vw) {
+  if (vw.empty()) return {0.0, 0.0};
   std::sort(vw.begin(), vw.end());
   double total = 0.0;
   for (const auto& p : vw) total += p.second;
-  double acc = 0.0;
+  double acc = 0.0, median = vw.back().first;
+  bool have_median = false;
   for (const auto& p : vw) {
     acc += p.second;
-    if (acc >= q * total) return p.first;
+    if (!have_median && acc >= 0.5 * total) {
+      median = p.first;
+      have_median = true;
+    }
+    if (acc >= 0.95 * total) return {median, p.first};
   }
-  return vw.back().first;
+  return {median, vw.back().first};
 }
 
-std::vector<float> point_distances(const Samples& s, const PointCloud& cloud) {
-  std::vector<float> out(cloud.size(), 0.0f);
-  if (s.points.empty()) return out;
-  const KdTree tree(s.points);
-  // 16 nearest samples: with 8, 1 cm off a 1 cm x 5 cm facet grid the closest facet was missed
-  // (max error 0.6 mm); with 16 the test's error is below 0.1 mm.
-  constexpr std::size_t k = 16;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cloud.size(), 4096), [&](const auto& range) {
-    std::uint32_t idx[k];
-    float d2[k];
-    for (std::size_t i = range.begin(); i != range.end(); ++i) {
-      const Eigen::Vector3f& p = cloud.positions()[i];
-      const std::size_t n = tree.knn(p, k, idx, d2);
-      float best = INFINITY;
-      for (std::size_t j = 0; j < n; ++j)
-        best = std::min(best, (closest_on_triangle(p, s.triangles[s.triangle_of[idx[j]]]) - p).squaredNorm());
-      out[i] = std::sqrt(best);
+// A bounding volume hierarchy over the triangles, for exact point -> surface distances (the
+// closest point on the closest triangle; no sampling error).
+class TriangleBvh {
+ public:
+  explicit TriangleBvh(const std::vector<Triangle>& triangles) : triangles_(triangles) {
+    order_.resize(triangles.size());
+    for (std::size_t i = 0; i < order_.size(); ++i) order_[i] = static_cast<std::uint32_t>(i);
+    centroid_.resize(triangles.size());
+    for (std::size_t i = 0; i < triangles.size(); ++i)
+      centroid_[i] = (triangles[i].a + triangles[i].b + triangles[i].c) / 3.0f;
+    nodes_.reserve(2 * triangles.size() / kLeafSize + 2);
+    if (triangles.empty()) return;
+    nodes_.emplace_back();
+    build(0, 0, static_cast<std::uint32_t>(triangles.size()));
+  }
+
+  // Squared distance from p to the nearest triangle (INFINITY when there is none).
+  float nearest_squared(const Eigen::Vector3f& p) const {
+    float best = INFINITY;
+    if (nodes_.empty()) return best;
+    // At most one pending sibling per level plus two: 64 covers any median-split depth.
+    std::uint32_t stack[64];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const Node& n = nodes_[stack[--top]];
+      if (n.box.squaredExteriorDistance(p) >= best) continue;
+      if (n.count > 0) {
+        for (std::uint32_t k = n.first; k < n.first + n.count; ++k)
+          best = std::min(best, (closest_on_triangle(p, triangles_[order_[k]]) - p).squaredNorm());
+        continue;
+      }
+      // Nearer child last on the stack, so it is visited first and tightens `best` early.
+      const std::uint32_t l = n.first, r = n.first + 1;
+      const float dl = nodes_[l].box.squaredExteriorDistance(p), dr = nodes_[r].box.squaredExteriorDistance(p);
+      if (dl < dr) {
+        stack[top++] = r;
+        stack[top++] = l;
+      } else {
+        stack[top++] = l;
+        stack[top++] = r;
+      }
     }
+    return best;
+  }
+
+ private:
+  static constexpr std::uint32_t kLeafSize = 4;
+  struct Node {
+    Aabb3f box;
+    std::uint32_t first = 0;  // leaf: first index into order_; inner: left child (right = +1)
+    std::uint32_t count = 0;  // leaf: triangle count; inner: 0
+  };
+
+  // Fills node `index` for order_[begin, end); children are allocated in pairs.
+  void build(std::uint32_t index, std::uint32_t begin, std::uint32_t end) {
+    Aabb3f box, centres;
+    for (std::uint32_t k = begin; k < end; ++k) {
+      const Triangle& t = triangles_[order_[k]];
+      box.extend(t.a);
+      box.extend(t.b);
+      box.extend(t.c);
+      centres.extend(centroid_[order_[k]]);
+    }
+    nodes_[index].box = box;
+    if (end - begin <= kLeafSize) {
+      nodes_[index].first = begin;
+      nodes_[index].count = end - begin;
+      return;
+    }
+    // Median split on the longest side of the centroids' box: depth ~log2(n / leaf).
+    int axis = 0;
+    centres.sizes().maxCoeff(&axis);
+    const std::uint32_t mid = begin + (end - begin) / 2;
+    std::nth_element(order_.begin() + begin, order_.begin() + mid, order_.begin() + end,
+                     [&](std::uint32_t x, std::uint32_t y) { return centroid_[x][axis] < centroid_[y][axis]; });
+    const auto left = static_cast<std::uint32_t>(nodes_.size());
+    nodes_.emplace_back();
+    nodes_.emplace_back();
+    nodes_[index].first = left;
+    build(left, begin, mid);
+    build(left + 1, mid, end);
+  }
+
+  const std::vector<Triangle>& triangles_;
+  std::vector<std::uint32_t> order_;
+  std::vector<Eigen::Vector3f> centroid_;
+  std::vector<Node> nodes_;
+};
+
+std::vector<float> point_distances(const Samples& s, const PointCloud& cloud, const std::vector<std::size_t>& which) {
+  std::vector<float> out(which.size(), 0.0f);
+  if (s.triangles.empty()) return out;
+  const TriangleBvh bvh(s.triangles);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, which.size(), 1024), [&](const auto& range) {
+    for (std::size_t i = range.begin(); i != range.end(); ++i)
+      out[i] = std::sqrt(bvh.nearest_squared(cloud.positions()[which[i]]));
   });
   return out;
+}
+
+// All points, or a seeded random subset of max_points of them (in index order).
+std::vector<std::size_t> chosen_points(std::size_t n, const SurfaceDistanceOptions& o) {
+  std::vector<std::size_t> idx(n);
+  for (std::size_t i = 0; i < n; ++i) idx[i] = i;
+  if (o.max_points == 0 || n <= o.max_points) return idx;
+  Rng rng(o.seed + 1);
+  for (std::size_t i = 0; i < o.max_points; ++i) std::swap(idx[i], idx[i + rng.below(n - i)]);
+  idx.resize(o.max_points);
+  std::sort(idx.begin(), idx.end());
+  return idx;
 }
 
 }  // namespace
 
 std::vector<float> point_to_surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud,
                                               const SurfaceDistanceOptions& options) {
-  return point_distances(sample_surface(meshes, cloud.origin(), options), cloud);
+  std::vector<std::size_t> all(cloud.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+  return point_distances(sample_surface(meshes, cloud.origin(), options, false), cloud, all);
 }
 
 SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud,
@@ -138,18 +246,21 @@ SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointC
   r.spacing = s.spacing;
   if (s.points.empty() || cloud.empty()) return r;
 
-  const std::vector<float> pd = point_distances(s, cloud);
+  const std::vector<std::size_t> which = chosen_points(cloud.size(), options);
+  r.points_measured = which.size();
+  const std::vector<float> pd = point_distances(s, cloud, which);
   std::vector<std::pair<float, float>> pv(pd.size());
   double sum = 0.0;
+  std::size_t near = 0;
   for (std::size_t i = 0; i < pd.size(); ++i) {
     pv[i] = {pd[i], 1.0f};
     sum += pd[i];
+    if (pd[i] < options.near_threshold) ++near;
     r.points_max = std::max(r.points_max, static_cast<double>(pd[i]));
   }
   r.points_mean = sum / static_cast<double>(pd.size());
-  r.points_median = quantile(pv, 0.5);
-  r.points_p95 = quantile(std::move(pv), 0.95);
-
+  r.points_near_share = static_cast<double>(near) / static_cast<double>(pd.size());
+  std::tie(r.points_median, r.points_p95) = median_and_p95(std::move(pv));
   const KdTree cloud_tree(cloud.positions());
   std::vector<float> sd(s.points.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.points.size(), 4096), [&](const auto& range) {
@@ -166,8 +277,7 @@ SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointC
   }
   r.surface_mean = dsum / wsum;
   r.surface_far_share = far / wsum;
-  r.surface_median = quantile(sv, 0.5);
-  r.surface_p95 = quantile(std::move(sv), 0.95);
+  std::tie(r.surface_median, r.surface_p95) = median_and_p95(std::move(sv));
   return r;
 }
 

@@ -925,6 +925,21 @@ std::string units_warning(const PointCloud& cloud, const std::string& source) {
                   source.c_str(), side);
     return buf;
   }
+  // Centred on the origin on all three axes (z too, where a scan's ground sits near 0 and its
+  // mean well above): the mark of normalised exports (photogrammetry, graphics), whose scale
+  // is arbitrary. Nothing to convert by, so the model is built in the file's units.
+  constexpr double kCentredShare = 0.01;  // |mean| per axis, as a share of the largest side
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const auto& p : cloud.positions()) sum += p.cast<double>();
+  const Eigen::Vector3d mean = cloud.origin() + sum / static_cast<double>(cloud.size());
+  if (mean.cwiseAbs().maxCoeff() <= kCentredShare * side) {
+    std::snprintf(buf, sizeof buf,
+                  "%s is centred on the origin, as normalised (photogrammetry, graphics) clouds are: its scale is "
+                  "unknown, so the model is built in the file's units (%.3g across) and every length and volume "
+                  "reported as m / m3 is in those units; pass --units if they are known",
+                  source.c_str(), side);
+    return buf;
+  }
   return "";
 }
 

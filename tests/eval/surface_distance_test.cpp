@@ -79,3 +79,69 @@ TEST(SurfaceDistance, OriginsAreReconciledAndEmptyInputsGiveZeros) {
   EXPECT_EQ(surface_distances({}, near).samples, 0u);
   EXPECT_EQ(surface_distances({m}, PointCloud{}).points, 0u);
 }
+
+namespace {
+
+// Points on the facets of cylinder_mesh(r, h, segments) (on its chords, so exactly on the
+// surface), moved `shift` outward along each facet's normal.
+PointCloud facet_points(double r, double h, int segments, double shift, std::size_t n, std::uint64_t seed) {
+  PointCloud c;
+  Rng rng(seed);
+  for (std::size_t k = 0; k < n; ++k) {
+    const auto i = static_cast<int>(rng.below(static_cast<std::uint64_t>(segments)));
+    const double a0 = 2.0 * std::numbers::pi * i / segments, a1 = 2.0 * std::numbers::pi * (i + 1) / segments;
+    const double t = rng.uniform();
+    const Eigen::Vector2d p0(r * std::cos(a0), r * std::sin(a0)), p1(r * std::cos(a1), r * std::sin(a1));
+    const Eigen::Vector2d n2 = (0.5 * (p0 + p1)).normalized();
+    const Eigen::Vector2d q = p0 + t * (p1 - p0) + shift * n2;
+    c.positions().emplace_back(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(rng.uniform(0.0, h)));
+  }
+  return c;
+}
+
+}  // namespace
+
+// Known answers: points on the mesh are at distance 0 and explain all of it; points moved
+// 3 cm off it are 3 cm away (none within 2 cm) and still within the 5 cm invented threshold.
+TEST(SurfaceDistance, PointsOnAndOffAKnownCylinder) {
+  const std::vector<Mesh> meshes{cylinder_mesh(0.2, 1.0, 32)};
+  const SurfaceDistanceOptions report{.sample_spacing = 0.01};
+  const SurfaceDistances on = surface_distances(meshes, facet_points(0.2, 1.0, 32, 0.0, 20000, 11), report);
+  EXPECT_LT(on.points_mean, 1e-5);
+  EXPECT_LT(on.points_max, 1e-5);
+  EXPECT_DOUBLE_EQ(on.points_near_share, 1.0);
+  EXPECT_LT(on.surface_far_share, 1e-3);
+  EXPECT_LT(on.surface_mean, 0.01);
+  EXPECT_EQ(on.points_measured, 20000u);
+  const SurfaceDistances off = surface_distances(meshes, facet_points(0.2, 1.0, 32, 0.03, 20000, 12), report);
+  EXPECT_NEAR(off.points_mean, 0.03, 1e-5);
+  EXPECT_NEAR(off.points_p95, 0.03, 1e-5);
+  EXPECT_DOUBLE_EQ(off.points_near_share, 0.0);
+  EXPECT_LT(off.surface_far_share, 1e-3);
+  EXPECT_NEAR(off.surface_mean, 0.03, 0.003);
+  // Area-proportional samples at 1 cm: about area / spacing^2 of them.
+  const double want = 2.0 * std::numbers::pi * 0.2 * std::cos(std::numbers::pi / 32) / 1e-4;
+  EXPECT_NEAR(static_cast<double>(on.samples), want, 0.02 * want);
+}
+
+// A seeded subset of the points gives the same statistics within their standard error, and
+// the coarse (report) sampling gives the invented share of the fine one within 1 %.
+TEST(SurfaceDistance, SubsetAndCoarseSamplingAgreeWithTheFullMeasure) {
+  const std::vector<Mesh> meshes{cylinder_mesh(0.2, 2.0, 64)};
+  // Half the points 1 cm off, half 4 cm off, on the lower half only.
+  PointCloud c = facet_points(0.2, 1.0, 64, 0.01, 20000, 21);
+  const PointCloud far = facet_points(0.2, 1.0, 64, 0.04, 20000, 22);
+  c.positions().insert(c.positions().end(), far.positions().begin(), far.positions().end());
+  const SurfaceDistances full = surface_distances(meshes, c);
+  const SurfaceDistances part = surface_distances(meshes, c, {.max_points = 4000});
+  EXPECT_EQ(part.points_measured, 4000u);
+  EXPECT_EQ(part.points, c.size());
+  EXPECT_NEAR(full.points_mean, 0.025, 1e-4);
+  EXPECT_NEAR(full.points_near_share, 0.5, 1e-3);
+  // sd of the distances 1.5 cm: standard error 1.5 / sqrt(4000) = 0.024 cm; allow 4 of them.
+  EXPECT_NEAR(part.points_mean, full.points_mean, 4 * 0.015 / std::sqrt(4000.0));
+  EXPECT_NEAR(part.points_near_share, 0.5, 4 * 0.5 / std::sqrt(4000.0));
+  const SurfaceDistances coarse = surface_distances(meshes, c, {.sample_spacing = 0.01});
+  EXPECT_NEAR(coarse.surface_far_share, full.surface_far_share, 0.01);
+  EXPECT_NEAR(coarse.surface_mean, full.surface_mean, 0.02 * full.surface_mean);
+}

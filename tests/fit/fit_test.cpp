@@ -478,6 +478,14 @@ TEST(Units, WarningsAndScaling) {
   ft.add_world({0, 0, 0});
   ft.add_world({0, 0, 150});
   EXPECT_NE(units_warning(ft, "b.xyz").find("--units ft"), std::string::npos);
+  // Centred on the origin on every axis (a normalised export): the scale is unknown.
+  PointCloud centred;
+  for (const double z : {-1.5, 1.5}) centred.add_world({z * 0.5, -z * 0.5, z});
+  EXPECT_NE(units_warning(centred, "n.xyz").find("scale is unknown"), std::string::npos) << units_warning(centred, "n.xyz");
+  // A scan standing on z = 0 is not centred.
+  PointCloud standing;
+  for (const double z : {0.0, 3.0}) standing.add_world({-0.5, 0.5, z});
+  EXPECT_EQ(units_warning(standing, "s.xyz"), "");
   EXPECT_THROW(parse_length_unit("yards"), InputError);
   EXPECT_DOUBLE_EQ(metres_per_unit(LengthUnit::Foot), 0.3048);
 }

@@ -173,6 +173,47 @@ TEST(Xyz, WriteUnknownExtension) {
   EXPECT_THROW(write_point_cloud((test::temp_dir() / "c.e57").string(), c), InputError);
 }
 
+// The layouts of the shared corpus's text clouds, in small: each must give its points and
+// columns exactly.
+TEST(Xyz, QuotedHeaderAsInVoxR) {
+  // VoxR's .asc: the first line is a quoted "x" "y" "z" header.
+  const PointCloud c = parse("\"x\" \"y\" \"z\"\n-0.21034623 -0.25578769 5.42987073\n0.5 0.25 5.41546642999998\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_NEAR(c.world(0).x(), -0.21034623, 1e-7);
+  EXPECT_NEAR(c.world(1).z(), 5.41546642999998, 1e-6);
+  EXPECT_FALSE(c.has_colors());
+}
+
+TEST(Xyz, TrailingSpacesAsInAdTreeTree30) {
+  const PointCloud c = parse("-7.84009437017705 0.751827320387734 3.18708970796893 \n-7.5 0.5 3.5 \n1 2 3  \t\n");
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_NEAR(c.world(0).x(), -7.84009437017705, 1e-6);
+  EXPECT_NEAR(c.world(2).z(), 3.0, 1e-6);
+}
+
+TEST(Xyz, NormalsAndClassColumnsAreIgnoredAsInGinkgo) {
+  // x y z nx ny nz class, no header: position only (7 columns are not x y z r g b).
+  const PointCloud c =
+      parse("21.59031105 -3.78688526 3.22519016 0.85962443 -0.46040685 -0.22152058 1\n"
+            "21.59039116 -3.78688526 3.22729588 0.89405601 -0.41208617 -0.17563840 0\n");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_NEAR(c.world(1).x(), 21.59039116, 1e-6);
+  EXPECT_NEAR(c.world(1).z(), 3.22729588, 1e-6);
+  EXPECT_FALSE(c.has_colors());
+  EXPECT_FALSE(c.has_normals());
+}
+
+TEST(Xyz, RgbWrittenAsDecimalsAsInRyuPeach) {
+  // x y z r g b with colours written as 228.0: still 0..255 integers, so r g b.
+  const PointCloud c = parse("-1.536364189028242 -1.7086737888186019 0.4718106379495435 228.0 202.0 173.0\n"
+                             "-1.221904189028242 -0.9243407888186019 2.9622106379495428 127.0 91.0 75.0\n");
+  ASSERT_EQ(c.size(), 2u);
+  ASSERT_TRUE(c.has_colors());
+  EXPECT_EQ(c.colors()[0], (Rgb8{228, 202, 173}));
+  EXPECT_EQ(c.colors()[1], (Rgb8{127, 91, 75}));
+  EXPECT_NEAR(c.world(1).y(), -0.9243407888186019, 1e-6);
+}
+
 struct SharedXyz {
   const char* name;
   std::size_t points;
@@ -180,7 +221,10 @@ struct SharedXyz {
 
 TEST(Xyz, SharedRealClouds) {
   for (const SharedXyz& f : {SharedXyz{"clouds/adtree_tree1.xyz", 11855}, SharedXyz{"clouds/adtree_tree13.xyz", 6992},
-                             SharedXyz{"clouds/adtree_tiny.xyz", 245}}) {
+                             SharedXyz{"clouds/adtree_tiny.xyz", 245}, SharedXyz{"clouds/adtree_tree30.xyz", 10503},
+                             SharedXyz{"clouds/voxr_tree.asc", 49054},
+                             SharedXyz{"clouds/ginkgo_poplar_sapling.txt", 25825},
+                             SharedXyz{"clouds/ryu_peach.xyz", 10000}}) {
     const std::string path = test::shared_data(f.name);
     TREERECON_REQUIRE_SHARED(path);
     SCOPED_TRACE(path);
@@ -189,7 +233,7 @@ TEST(Xyz, SharedRealClouds) {
     c.validate(path);
     const Aabb3f b = c.bounds();
     const Eigen::Vector3f size = b.sizes();
-    // A single tree: a few metres to a few tens of metres across.
+    // A single tree: a metre (the sapling) to a few tens of metres across.
     EXPECT_GT(size.maxCoeff(), 1.0f);
     EXPECT_LT(size.maxCoeff(), 100.0f);
   }

@@ -1,9 +1,12 @@
 #pragma once
 // Distances between a model surface (triangle mesh) and a point set, both ways, measured from
 // the outside: how well the model explains the points, and how much of the model surface no
-// point supports ("invented" surface). The mesh surface is sampled by area (deterministic for
-// a seed); point -> surface distances are exact point-triangle distances to the triangles of
-// the nearest samples; surface -> points distances are from each sample to its nearest point.
+// point supports ("invented" surface). Point -> surface distances are exact: to the closest
+// point of the closest triangle (a triangle BVH). Surface -> points distances are from area
+// samples on the mesh (stochastically rounded per triangle, equal weights; deterministic for a
+// seed) to their nearest point, so their statistics carry a sampling error: for a share p
+// (e.g. the invented share) about sqrt(p (1 - p) / samples), below 0.5 % at 1 cm spacing on
+// 1 m^2 or more.
 #include <cstdint>
 #include <vector>
 
@@ -14,14 +17,19 @@ namespace treerecon {
 
 struct SurfaceDistanceOptions {
   double far_threshold = 0.05;    // m: surface farther than this from every point is "invented"
+  double near_threshold = 0.02;   // m: points nearer than this to the surface are "explained"
   double sample_spacing = 0.005;  // m: mean spacing of the area samples on the mesh
   std::size_t max_samples = 4'000'000;  // spacing grows when the surface needs more than this
+  // Points -> surface over a seeded random subset of this many points (0: all). The standard
+  // error of the mean is then sd / sqrt(max_points), of a share p sqrt(p (1 - p) / max_points).
+  std::size_t max_points = 0;
   std::uint64_t seed = 1;
 };
 
 struct SurfaceDistances {
   // points -> surface (m)
   double points_mean = 0.0, points_median = 0.0, points_p95 = 0.0, points_max = 0.0;
+  double points_near_share = 0.0;  // share of the points nearer than near_threshold
   // surface -> points (m), area weighted
   double surface_mean = 0.0, surface_median = 0.0, surface_p95 = 0.0, surface_max = 0.0;
   double surface_far_share = 0.0;  // share of the mesh area farther than far_threshold
@@ -29,6 +37,7 @@ struct SurfaceDistances {
   std::size_t samples = 0;
   double spacing = 0.0;            // the spacing actually used
   std::size_t points = 0;
+  std::size_t points_measured = 0;  // points measured (all, or max_points of them)
 };
 
 // Meshes and the cloud may have different origins; distances are computed in world
