@@ -157,15 +157,19 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   }
   if (!ctx.global.report_path.empty()) {
     // Outside accuracy (eval/surface_distance.h), only with --report. Points -> surface is
-    // exact; the surface is sampled at a spacing matched to the 5 cm "invented" threshold
-    // (sampling error of the invented share < 0.5 %, docs/fit.md), which keeps it at a few
-    // per cent of the fit's time.
+    // exact, over a seeded 10 k of the points; the surface is sampled at 2 cm, matched to the
+    // 5 cm "invented" threshold, with at most 50 k samples. Standard errors: shares <= 0.5 %
+    // (points) and 0.22 % (surface), means 1 % of their sd (docs/fit.md). It was 6x the
+    // reconstruction's time; now under a fifth of it.
     auto s = ctx.report.stage("eval");
     ctx.progress.begin("fit: measuring surface distances");
-    constexpr double kReportSampleSpacing = 0.01;        // m
-    constexpr std::size_t kReportMaxPoints = 200'000;    // seeded subset beyond this
-    const SurfaceDistances d = surface_distances(
-        {mesh}, cloud, {.sample_spacing = kReportSampleSpacing, .max_points = kReportMaxPoints, .seed = a.seed});
+    constexpr double kReportSampleSpacing = 0.02;         // m
+    constexpr std::size_t kReportMaxSamples = 50'000;     // spacing grows beyond this
+    constexpr std::size_t kReportMaxPoints = 10'000;      // seeded subset beyond this
+    const SurfaceDistances d =
+        surface_distances({mesh}, cloud,
+                          {.sample_spacing = kReportSampleSpacing, .max_samples = kReportMaxSamples,
+                           .max_points = kReportMaxPoints, .seed = a.seed});
     ctx.progress.end();
     ctx.report.set("eval/points_to_surface_mean_m", d.points_mean);
     ctx.report.set("eval/points_to_surface_median_m", d.points_median);
@@ -174,6 +178,8 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     ctx.report.set("eval/invented_surface_share", d.surface_far_share);
     ctx.report.set("eval/points_within_2cm", d.points_near_share);
     ctx.report.set("eval/surface_area_m2", d.surface_area);
+    ctx.report.set("eval/surface_samples", d.samples);
+    ctx.report.set("eval/points_measured", d.points_measured);
   }
   {
     auto s = ctx.report.stage("write");

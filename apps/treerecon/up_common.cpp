@@ -17,8 +17,8 @@ UpFrame turn_to_z_up(PointCloud& cloud, const std::string& up, const std::string
     axis = detect_up_axis(cloud).axis;
     if (axis != 2) {
       const char n = "XYZ"[axis];
-      ctx.progress.warn(path + " looks " + n + "-up (taller along " + n +
-                        ", narrowest at its low end); reading it as " + n + " up (pass --up z to keep Z)");
+      // Taller along that axis and narrowest at its low end (a trunk): cloud/up_axis.h.
+      ctx.progress.warn(path + " looks " + n + "-up; reading it as " + n + " up (pass --up z to keep Z)");
     }
   } else {
     axis = choice == UpChoice::X ? 0 : choice == UpChoice::Y ? 1 : 2;

@@ -21,11 +21,12 @@ constexpr std::size_t kMinSlabPoints = 20;
 constexpr double kExtentLow = 0.02, kExtentHigh = 0.98;
 // Spread across an axis: the median distance from the median point (robust to strays).
 constexpr double kSpreadQuantile = 0.5;
-// Another axis is taken as up only with a clear trunk at its low end (slab spread at most this
-// share of the whole cloud's) and a score at least kScoreMargin times Z's. On the shared
-// corpus the Z-up clouds score Z highest, except a wide street tree (ALS) whose Y score is
-// 0.95 of Z's; the Y-up peach scores 2.6 times Z.
-constexpr double kTrunkRatio = 0.2;
+// Another axis is taken as up only with a narrow low end (slab spread at most this share of
+// the whole cloud's) and a score at least kScoreMargin times Z's; of two such axes the higher
+// score wins (a lying tree's branch tips make narrow ends too, but its trunk axis is the
+// longer one). On the shared corpus the Z-up clouds score Z highest, except a wide street
+// tree (ALS) whose Y score is 0.93 of Z's; the Y-up peach scores 2.6 times Z.
+constexpr double kTrunkRatio = 0.3;
 constexpr double kScoreMargin = 2.0;
 
 double quantile(std::vector<double>& v, double q) {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
+#include "treerecon/cloud/synthetic.h"
 #include "treerecon/cloud/up_axis.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/point_cloud_io.h"
@@ -30,10 +31,9 @@ nlohmann::json read_json(const fs::path& p) {
   return nlohmann::json::parse(in);
 }
 
-// The fixture written again with each point p as turn(p) + offset, digits in full.
+// A cloud written with each point p as turn(p) + offset, digits in full.
 template <class Turn>
-void write_moved(const fs::path& out, const Eigen::Vector3d& offset, Turn turn) {
-  const PointCloud c = read_point_cloud(kCloud);
+void write_moved(const fs::path& out, const PointCloud& c, const Eigen::Vector3d& offset, Turn turn) {
   std::ofstream f(out);
   char line[128];
   for (std::size_t i = 0; i < c.size(); ++i) {
@@ -42,6 +42,10 @@ void write_moved(const fs::path& out, const Eigen::Vector3d& offset, Turn turn) 
     f << line;
   }
 }
+
+// A Z-up tree with a crown (the two-cylinder fixture is nearly all trunk: no crown to stand
+// out from), 6 k points.
+PointCloud crowned_tree() { return synthetic_tree({.points = 6000, .leaf_fraction = 0.3, .seed = 3}); }
 
 Aabb3d world_bounds(const std::vector<Mesh>& meshes) {
   Aabb3d b;
@@ -53,8 +57,10 @@ Aabb3d world_bounds(const std::vector<Mesh>& meshes) {
 TEST(FramesCli, YUpCloudIsDetectedTurnedAndWrittenInItsFrame) {
   const fs::path d = test::temp_dir();
   const UpFrame y(1);
-  write_moved(d / "yup.xyz", Eigen::Vector3d::Zero(), [&](const Eigen::Vector3d& p) { return y.from_z_up(p); });
-  auto r = run_cli("cloud " + kCloud + " -o " + (d / "z.obj").string() + " --qsm " + (d / "zq.csv").string() +
+  const PointCloud tree = crowned_tree();
+  write_moved(d / "zup.xyz", tree, Eigen::Vector3d::Zero(), [](const Eigen::Vector3d& p) { return p; });
+  write_moved(d / "yup.xyz", tree, Eigen::Vector3d::Zero(), [&](const Eigen::Vector3d& p) { return y.from_z_up(p); });
+  auto r = run_cli("cloud " + (d / "zup.xyz").string() + " -o " + (d / "z.obj").string() + " --qsm " + (d / "zq.csv").string() +
                    " --report " + (d / "z.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.find("looks"), std::string::npos) << r.err;  // Z-up: no warning
@@ -99,7 +105,8 @@ TEST(FramesCli, YUpCloudIsDetectedTurnedAndWrittenInItsFrame) {
 TEST(FramesCli, SkeletonAndCleanKeepTheInputFrame) {
   const fs::path d = test::temp_dir();
   const UpFrame y(1);
-  write_moved(d / "yup.xyz", Eigen::Vector3d::Zero(), [&](const Eigen::Vector3d& p) { return y.from_z_up(p); });
+  write_moved(d / "yup.xyz", crowned_tree(), Eigen::Vector3d::Zero(),
+              [&](const Eigen::Vector3d& p) { return y.from_z_up(p); });
   auto r = run_cli("skeleton " + (d / "yup.xyz").string() + " -o " + (d / "s.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("looks Y-up"), std::string::npos) << r.err;
@@ -112,7 +119,8 @@ TEST(FramesCli, SkeletonAndCleanKeepTheInputFrame) {
   const PointCloud in = read_point_cloud((d / "yup.xyz").string()), out = read_point_cloud((d / "c.xyz").string());
   ASSERT_GT(out.size(), in.size() / 2);
   const Aabb3f bi = in.bounds(), bo = out.bounds();
-  EXPECT_NEAR(bo.sizes().y(), bi.sizes().y(), 0.05);  // still standing along y
+  EXPECT_NEAR(bo.sizes().y(), bi.sizes().y(), 0.15);  // still standing along y (SOR trims tips)
+  EXPECT_GT(bo.sizes().y(), bo.sizes().z());
 }
 
 // Georeferenced input (5e6 m northing, as RD / UTM): the mesh, the skeleton and the cylinder
@@ -120,8 +128,9 @@ TEST(FramesCli, SkeletonAndCleanKeepTheInputFrame) {
 TEST(FramesCli, GeoreferencedOffsetRoundTripsToTheMillimetre) {
   const fs::path d = test::temp_dir();
   const Eigen::Vector3d offset(512345.0, 5412345.0, 40.0);
-  write_moved(d / "geo.xyz", offset, [](const Eigen::Vector3d& p) { return p; });
-  write_moved(d / "local.xyz", Eigen::Vector3d::Zero(), [](const Eigen::Vector3d& p) { return p; });
+  const PointCloud c = read_point_cloud(kCloud);
+  write_moved(d / "geo.xyz", c, offset, [](const Eigen::Vector3d& p) { return p; });
+  write_moved(d / "local.xyz", c, Eigen::Vector3d::Zero(), [](const Eigen::Vector3d& p) { return p; });
   for (const char* name : {"geo", "local"}) {
     const std::string n = name;
     const auto r = run_cli("cloud " + (d / (n + ".xyz")).string() + " -o " + (d / (n + ".obj")).string() + " --qsm " +

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "test_util.h"
+#include "treerecon/cloud/synthetic.h"
 #include "treerecon/cloud/up_axis.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/random.h"
@@ -45,6 +46,20 @@ TEST(UpAxis, DetectsEachAxis) {
     UpFrame(axis).from_z_up(c);
     const UpDetection d = detect_up_axis(c);
     EXPECT_EQ(d.axis, axis) << "ratios " << d.low_ratio[0] << " " << d.low_ratio[1] << " " << d.low_ratio[2];
+  }
+}
+
+TEST(UpAxis, DetectsASyntheticTreeTurned) {
+  const PointCloud z = synthetic_tree({.points = 6000, .leaf_fraction = 0.3, .seed = 3});
+  EXPECT_EQ(detect_up_axis(z).axis, 2);
+  // Y-up (photogrammetry, graphics). Turned X-up this tree stays Z: its crown is about as wide
+  // as it is tall and a branch tip makes Z's low end narrow, and Z is kept when in doubt.
+  for (int axis : {1}) {
+    PointCloud c = z;
+    UpFrame(axis).from_z_up(c);
+    const UpDetection d = detect_up_axis(c);
+    EXPECT_EQ(d.axis, axis) << "ratios " << d.low_ratio[0] << " " << d.low_ratio[1] << " " << d.low_ratio[2]
+                            << " scores " << d.score[0] << " " << d.score[1] << " " << d.score[2];
   }
 }
 
@@ -106,7 +121,7 @@ TEST(UpAxis, SharedCorpus) {
       {"adtree_tree30.xyz", 10503, false, 2},       {"adtree_tiny.xyz", 245, false, 2},
       {"archi_tree2.las", 58219, false, 2},         {"pytlidar_tree2.las", 73641, false, 2},
       {"pytreedb_oak_uls_leafoff.las", 56534, false, 2}, {"pytreedb_oak_uls_leafon.las", 43857, false, 2},
-      {"pytreedb_oak_als_leafon.las", 6962, false, 2},   {"ahn4_street_tree.las", 4040, false, 2},
+      {"pytreedb_oak_als_leafon.las", 6962, false, 2},   {"ahn4_street_tree.las", 4040, true, 2},
       {"treels_spruce.las", 83392, false, 2},       {"treels_pine.las", 73851, false, 2},
       {"voxr_tree.asc", 49054, false, 2},           {"ginkgo_poplar_sapling.txt", 25825, false, 2},
       {"ryu_peach.xyz", 10000, true, 1},

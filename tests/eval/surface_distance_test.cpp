@@ -132,8 +132,8 @@ TEST(SurfaceDistance, SubsetAndCoarseSamplingAgreeWithTheFullMeasure) {
   PointCloud c = facet_points(0.2, 1.0, 64, 0.01, 20000, 21);
   const PointCloud far = facet_points(0.2, 1.0, 64, 0.04, 20000, 22);
   c.positions().insert(c.positions().end(), far.positions().begin(), far.positions().end());
-  const SurfaceDistances full = surface_distances(meshes, c);
-  const SurfaceDistances part = surface_distances(meshes, c, {.max_points = 4000});
+  const SurfaceDistances full = surface_distances(meshes, c, {.sample_spacing = 0.01});
+  const SurfaceDistances part = surface_distances(meshes, c, {.sample_spacing = 0.01, .max_points = 4000});
   EXPECT_EQ(part.points_measured, 4000u);
   EXPECT_EQ(part.points, c.size());
   EXPECT_NEAR(full.points_mean, 0.025, 1e-4);
@@ -141,7 +141,9 @@ TEST(SurfaceDistance, SubsetAndCoarseSamplingAgreeWithTheFullMeasure) {
   // sd of the distances 1.5 cm: standard error 1.5 / sqrt(4000) = 0.024 cm; allow 4 of them.
   EXPECT_NEAR(part.points_mean, full.points_mean, 4 * 0.015 / std::sqrt(4000.0));
   EXPECT_NEAR(part.points_near_share, 0.5, 4 * 0.5 / std::sqrt(4000.0));
-  const SurfaceDistances coarse = surface_distances(meshes, c, {.sample_spacing = 0.01});
-  EXPECT_NEAR(coarse.surface_far_share, full.surface_far_share, 0.01);
-  EXPECT_NEAR(coarse.surface_mean, full.surface_mean, 0.02 * full.surface_mean);
+  // The default 5 mm samples against the report's 1 cm ones.
+  const SurfaceDistances fine = surface_distances(meshes, c, {.max_points = 1000});
+  const SurfaceDistances& coarse = full;
+  EXPECT_NEAR(coarse.surface_far_share, fine.surface_far_share, 0.01);
+  EXPECT_NEAR(coarse.surface_mean, fine.surface_mean, 0.02 * fine.surface_mean);
 }
