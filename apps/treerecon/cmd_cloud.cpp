@@ -84,9 +84,15 @@ static const bool registered = register_command(
           if (const auto f = units_factor(a->fit)) *so.root *= *f;
         }
         CleanInput first{read_cloud_in_metres(a->input, a->fit, ctx), a->input, 0};
+        // Z-up from here on; the second scan shares the first one's frame.
+        const UpFrame frame = turn_to_z_up(first.cloud, a->fit.up, a->input, ctx);
+        if (so.root) so.root = frame.to_z_up(*so.root);
         if (a->second.empty()) keep_one_tree(first.cloud, a->input, so.root, a->fit.seed, ctx);  // plots: one tree
         std::optional<CleanInput> second;
-        if (!a->second.empty()) second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
+        if (!a->second.empty()) {
+          second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
+          frame.to_z_up(second->cloud);
+        }
         CleanOptions co;
         co.seed = a->fit.seed;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
@@ -116,10 +122,12 @@ static const bool registered = register_command(
           for (std::size_t i = 0; i < clean.size(); ++i) leaves.leaf[i] = classes.classes[i] == kLeafClass;
         }
         const Skeleton skeleton = skeletonize(wood, a->input, so, ctx.progress, ctx.report);
-        fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, &leaves);
+        fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
         if (!a->classes_out.empty()) {
           auto s = ctx.report.stage("write classes");
-          write_classified_point_cloud(a->classes_out, clean, classes.classes);
+          PointCloud classified = clean;  // in the input's frame
+          frame.from_z_up(classified);
+          write_classified_point_cloud(a->classes_out, classified, classes.classes);
         }
       };
     });

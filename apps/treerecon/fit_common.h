@@ -6,6 +6,7 @@
 #include <string>
 
 #include "command.h"
+#include "up_common.h"
 #include "treerecon/core/point_cloud.h"
 #include "treerecon/core/skeleton.h"
 #include "treerecon/fit/fit.h"
@@ -15,6 +16,7 @@ namespace treerecon::cli {
 
 struct FitArgs {
   std::string output, skeleton_out, qsm, error_map, units;
+  std::string up = "auto";  // --up (up_common.h)
   int subdivide = 0;
   int segments = 16;
   double tip_radius = FitOptions{}.tip_radius;
@@ -44,11 +46,12 @@ struct ScanLeaves {
   Season season = Season::Summer;
 };
 
-// Fits, meshes, measures (surface distances when a report is written) and writes. With
+// Fits, meshes, measures (surface distances when a report is written) and writes. `cloud` and
+// `skeleton` are Z-up; the outputs are turned back by `frame` into the input's frame. With
 // `leaves`, the mesh also carries leaf cards at the leaf points (fit/scan_foliage.h) and the
-// surface distances are measured against every point.
+// crown figures and surface distances are of every point.
 void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std::string& cloud_source,
                    const std::string& skeleton_source, const FitArgs& args, Context& ctx,
-                   const ScanLeaves* leaves = nullptr);
+                   const UpFrame& frame = UpFrame(), const ScanLeaves* leaves = nullptr);
 
 }  // namespace treerecon::cli
