@@ -21,6 +21,10 @@ namespace {
 
 // Fewer wood points than this: the classification is not trusted and every point is fitted.
 constexpr std::size_t kMinWoodPoints = 200;
+// Statistical outlier removal keeps points within mean + 3 sd of the kNN distance (clean's own
+// default is 2 sd): the sparse returns at a crown's edge are leaves and twigs, which the leaf
+// cards explain; at 2 sd every scan lost 4-7 % of its points (issue #15, docs/real-scans.md).
+constexpr double kCloudSorStdRatio = 4.0;
 
 struct CloudArgs {
   std::string input, second, method = "graph", root, classes_out, leaves = "scan", season = "summer";
@@ -95,6 +99,7 @@ static const bool registered = register_command(
         }
         CleanOptions co;
         co.seed = a->fit.seed;
+        co.sor_std_ratio = kCloudSorStdRatio;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
         // Wood and leaves: the skeleton and the cylinders are fitted to the wood only; the leaf
         // points get leaf cards (--leaves scan); the outside accuracy is measured on both.

@@ -19,7 +19,7 @@ struct ScanFoliageOptions {
   // [min_leaf_size, max_leaf_size].
   double leaf_size = 0.0;
   double min_leaf_size = 0.04;
-  double max_leaf_size = 0.12;  // a large leaf: on sparse scans a card stands for one return
+  double max_leaf_size = 0.10;  // a large leaf: on sparse scans a card stands for one return
   double leaf_aspect = 1.6;        // length / width of a card
   std::size_t min_points = 1;      // leaf points a cell needs for a card
   Season season = Season::Summer;  // colours; density (spring/summer all cells, autumn fewer, winter none)
