@@ -109,6 +109,7 @@ static const bool registered = register_command(
           WoodLeafOptions wo;
           wo.seed = a->fit.seed;
           classes = classify_wood_leaf(clean, wo, ctx.progress);
+          ctx.report.set("classes/stem_base_to_wood", stem_base_to_wood(clean, classes));
           ctx.report.set("classes/wood", classes.wood);
           ctx.report.set("classes/leaf", classes.leaf);
         }

@@ -191,6 +191,13 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   const CylinderModel qsm = fit_cylinder_model(fit);
   TreeSummary summary = qsm.summary();
   {
+    // The tree's height from every point above the stem's base, as inventories measure it: the
+    // wood-only skeleton may stop below a leafy top.
+    if (!fit.skeleton.empty() && !all_points.empty()) {
+      const double base = fit.skeleton.node(fit.skeleton.root()).position.z();
+      const double top = static_cast<double>(all_points.bounds().max().z()) + all_points.origin().z();
+      summary.height = std::max(summary.height, top - base);
+    }
     // Crown figures from the points (eval/crown.h); the fit gives only a first guess of the stem's place.
     auto s = ctx.report.stage("crown");
     const std::optional<CrownMetrics> crown = crown_metrics(all_points, stem_axis(qsm));

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <Eigen/Eigenvalues>
@@ -278,6 +279,33 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   }
   for (std::uint8_t c : r.classes) (c == kWoodClass ? r.wood : r.leaf) += 1;
   return r;
+}
+
+}  // namespace treerecon
+
+namespace treerecon {
+
+std::size_t stem_base_to_wood(const PointCloud& cloud, WoodLeafResult& r, double gap_share) {
+  if (r.classes.size() != cloud.size() || cloud.empty()) return 0;
+  const int up = cloud.up() == UpAxis::Y ? 1 : 2;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo, wood_lo = lo;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const float z = cloud.positions()[i][up];
+    lo = std::min(lo, z);
+    hi = std::max(hi, z);
+    if (r.classes[i] == kWoodClass) wood_lo = std::min(wood_lo, z);
+  }
+  if (!(hi > lo) || !(wood_lo - lo > gap_share * (hi - lo))) return 0;
+  std::size_t changed = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (r.classes[i] == kLeafClass && cloud.positions()[i][up] < wood_lo) {
+      r.classes[i] = kWoodClass;
+      ++changed;
+    }
+  }
+  r.wood += changed;
+  r.leaf -= changed;
+  return changed;
 }
 
 }  // namespace treerecon

@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <opencv2/imgproc.hpp>
 #include <string>
 
 namespace treerecon {
@@ -60,7 +59,40 @@ Eigen::Vector2d axis_at(const std::vector<Eigen::Vector3d>& axis, const Frame& f
 }
 
 // Concave footprint: points rasterised (cell = length / kConcaveCellsPerLength), closed with a
-// disc of diameter `length`, area inside the outer contours (holes filled).
+// disc of diameter `length` (dilation then erosion, by a 3-4 chamfer distance transform,
+// Borgefors 1986, within 8 % of Euclidean), holes filled (the cells the border cannot reach).
+// Written here, not with OpenCV, so the light `treerecon` stays free of OpenCV (docs/cli.md:
+// its start-up and peak memory, issue #7).
+std::vector<int> chamfer(const std::vector<std::uint8_t>& set, int w, int h) {
+  constexpr int kFar = 1 << 29;
+  std::vector<int> d(set.size());
+  for (std::size_t i = 0; i < set.size(); ++i) d[i] = set[i] ? 0 : kFar;
+  auto at = [&](int x, int y) -> int& { return d[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)]; };
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      int& v = at(x, y);
+      if (x > 0) v = std::min(v, at(x - 1, y) + 3);
+      if (y > 0) {
+        v = std::min(v, at(x, y - 1) + 3);
+        if (x > 0) v = std::min(v, at(x - 1, y - 1) + 4);
+        if (x + 1 < w) v = std::min(v, at(x + 1, y - 1) + 4);
+      }
+    }
+  }
+  for (int y = h - 1; y >= 0; --y) {
+    for (int x = w - 1; x >= 0; --x) {
+      int& v = at(x, y);
+      if (x + 1 < w) v = std::min(v, at(x + 1, y) + 3);
+      if (y + 1 < h) {
+        v = std::min(v, at(x, y + 1) + 3);
+        if (x + 1 < w) v = std::min(v, at(x + 1, y + 1) + 4);
+        if (x > 0) v = std::min(v, at(x - 1, y + 1) + 4);
+      }
+    }
+  }
+  return d;
+}
+
 double concave_area(const std::vector<Eigen::Vector2d>& pts, double length) {
   Eigen::Vector2d lo = pts.front(), hi = pts.front();
   for (const auto& p : pts) {
@@ -73,19 +105,73 @@ double concave_area(const std::vector<Eigen::Vector2d>& pts, double length) {
   const int pad = r + 2;  // the closing must not touch the border
   const int w = static_cast<int>(std::ceil((hi.x() - lo.x()) / cell)) + 1 + 2 * pad;
   const int h = static_cast<int>(std::ceil((hi.y() - lo.y()) / cell)) + 1 + 2 * pad;
-  cv::Mat img = cv::Mat::zeros(h, w, CV_8U);
+  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  std::vector<std::uint8_t> img(n, 0);
   for (const auto& p : pts) {
     const int x = static_cast<int>(std::lround((p.x() - lo.x()) / cell)) + pad;
     const int y = static_cast<int>(std::lround((p.y() - lo.y()) / cell)) + pad;
-    img.at<std::uint8_t>(y, x) = 255;
+    img[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)] = 1;
   }
-  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
-  cv::morphologyEx(img, img, cv::MORPH_CLOSE, disc);
-  std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(img, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
-  double area = 0.0;
-  for (const auto& c : contours) area += cv::contourArea(c);
-  return area * cell * cell;
+  // Closing: dilate (within r of a point), then erode (within r of the outside).
+  const int limit = 3 * r;  // chamfer units
+  std::vector<int> d = chamfer(img, w, h);
+  for (std::size_t i = 0; i < n; ++i) img[i] = d[i] <= limit ? 0 : 1;  // the outside of the dilation
+  d = chamfer(img, w, h);
+  for (std::size_t i = 0; i < n; ++i) img[i] = d[i] <= limit ? 0 : 1;  // 1 = closed footprint
+  // Fill holes: flood the background from the border; what it cannot reach is inside.
+  std::vector<std::uint8_t> outside(n, 0);
+  std::vector<std::size_t> stack;
+  auto push = [&](int x, int y) {
+    const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
+    if (!img[i] && !outside[i]) {
+      outside[i] = 1;
+      stack.push_back(i);
+    }
+  };
+  for (int x = 0; x < w; ++x) {
+    push(x, 0);
+    push(x, h - 1);
+  }
+  for (int y = 0; y < h; ++y) {
+    push(0, y);
+    push(w - 1, y);
+  }
+  while (!stack.empty()) {
+    const std::size_t i = stack.back();
+    stack.pop_back();
+    const int x = static_cast<int>(i % static_cast<std::size_t>(w)), y = static_cast<int>(i / static_cast<std::size_t>(w));
+    if (x > 0) push(x - 1, y);
+    if (x + 1 < w) push(x + 1, y);
+    if (y > 0) push(x, y - 1);
+    if (y + 1 < h) push(x, y + 1);
+  }
+  std::size_t inside = 0;
+  for (std::size_t i = 0; i < n; ++i) inside += !outside[i];
+  return static_cast<double>(inside) * cell * cell;
+}
+
+// Andrew's monotone chain (Andrew 1979), counter-clockwise, in double precision.
+std::vector<Eigen::Vector2d> convex_hull_2d(std::vector<Eigen::Vector2d> p) {
+  std::sort(p.begin(), p.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return a.x() != b.x() ? a.x() < b.x() : a.y() < b.y();
+  });
+  p.erase(std::unique(p.begin(), p.end()), p.end());
+  if (p.size() < 3) return p;
+  auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+  };
+  std::vector<Eigen::Vector2d> hull(2 * p.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    while (k >= 2 && cross(hull[k - 2], hull[k - 1], p[i]) <= 0) --k;
+    hull[k++] = p[i];
+  }
+  for (std::size_t i = p.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross(hull[k - 2], hull[k - 1], p[i]) <= 0) --k;
+    hull[k++] = p[i];
+  }
+  hull.resize(k - 1);
+  return hull;
 }
 
 }  // namespace
@@ -108,25 +194,28 @@ StemAxis stem_axis(const CylinderModel& model) {
 Spread convex_spread(const std::vector<Eigen::Vector2d>& points) {
   Spread s;
   if (points.size() < 3) return s;
-  // cv::convexHull works in float: centre the points first so large coordinates keep digits.
+  // Centred first, so large georeferenced coordinates keep their digits in the products.
   Eigen::Vector2d c = Eigen::Vector2d::Zero();
   for (const auto& p : points) c += p;
   c /= static_cast<double>(points.size());
-  std::vector<cv::Point2f> pts;
+  std::vector<Eigen::Vector2d> pts;
   pts.reserve(points.size());
-  for (const auto& p : points)
-    pts.emplace_back(static_cast<float>(p.x() - c.x()), static_cast<float>(p.y() - c.y()));
-  std::vector<cv::Point2f> hull;
-  cv::convexHull(pts, hull);
+  for (const auto& p : points) pts.push_back(p - c);
+  const std::vector<Eigen::Vector2d> hull = convex_hull_2d(std::move(pts));
   if (hull.size() < 3) return s;
-  s.area = cv::contourArea(hull);
+  double twice = 0.0;  // shoelace
+  for (std::size_t i = 0; i < hull.size(); ++i) {
+    const Eigen::Vector2d& a = hull[i];
+    const Eigen::Vector2d& b = hull[(i + 1) % hull.size()];
+    twice += a.x() * b.y() - a.y() * b.x();
+  }
+  s.area = 0.5 * std::abs(twice);
   // Longest spread: the hull's diameter (hulls have few vertices: all pairs).
   std::size_t bi = 0, bj = 0;
   double best = -1.0;
   for (std::size_t i = 0; i < hull.size(); ++i) {
     for (std::size_t j = i + 1; j < hull.size(); ++j) {
-      const cv::Point2f d = hull[i] - hull[j];
-      const double l = static_cast<double>(d.x) * d.x + static_cast<double>(d.y) * d.y;
+      const double l = (hull[i] - hull[j]).squaredNorm();
       if (l > best) {
         best = l;
         bi = i;
@@ -136,11 +225,11 @@ Spread convex_spread(const std::vector<Eigen::Vector2d>& points) {
   }
   s.longest = std::sqrt(best);
   if (s.longest <= 0) return s;
-  const cv::Point2f d = hull[bi] - hull[bj];
-  const Eigen::Vector2d n(-d.y / s.longest, d.x / s.longest);
+  const Eigen::Vector2d d = hull[bi] - hull[bj];
+  const Eigen::Vector2d n(-d.y() / s.longest, d.x() / s.longest);
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (const cv::Point2f& p : hull) {
-    const double t = n.x() * p.x + n.y() * p.y;
+  for (const Eigen::Vector2d& p : hull) {
+    const double t = n.dot(p);
     lo = std::min(lo, t);
     hi = std::max(hi, t);
   }

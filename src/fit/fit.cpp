@@ -350,6 +350,11 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
   const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
   const double noise = scan_noise(skeleton, slices, o);
   std::vector<double> r(skeleton.size(), kNaN);
+  // The node's own points form a shell around its axis (FitSlice::axis_radius is a radius).
+  auto shell = [&](const FitSlice& sl) {
+    return sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
+           sl.axis_inner >= o.axis_shell * sl.axis_radius;
+  };
   // Swept tubes so far (axes are listed parents first): the nodes in a k-d tree (input
   // positions relative to the root, float), their recentred edges tested exactly.
   const Eigen::Vector3d origin = skeleton.node(skeleton.root()).position;
@@ -635,9 +640,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       std::vector<std::size_t> ev;
       for (std::size_t k = any_kept ? anchor + 1 : 0; k < m; ++k) {
         const FitSlice& sl = slice(k);
-        if (sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
-            sl.axis_inner >= o.axis_shell * sl.axis_radius &&
-            sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
+        if (shell(sl) && sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
           ev.push_back(k);
         }
       }
@@ -673,9 +676,7 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         for (std::size_t k = 0; k < anchor; ++k) {
           if (is_kept[k]) continue;
           const FitSlice& sl = slice(k);
-          if (sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
-              sl.axis_inner >= o.axis_shell * sl.axis_radius && sl.verdict != SweepVerdict::InsideBranch &&
-              !(lateral && inside_swept(pos(k)))) {
+          if (shell(sl) && sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
             gap.push_back(k);
           }
         }

@@ -145,9 +145,11 @@ TEST(Sweep, LateralFarThickerThanItsParentIsRejected) {
   EXPECT_NEAR(out.node(h.a1).radius, out.node(3).radius * std::sqrt(3.0 / 7.5), 1e-12);
 }
 
-TEST(Sweep, PipeModelRejectsThickLateralsWithFewSamples) {
+TEST(Sweep, PipeModelRejectsThickLateralsWithFewPoorSamples) {
   HandSkeleton h = hand_skeleton();
   h.slices[static_cast<std::size_t>(h.a3)].sampled = false;  // A keeps two samples only
+  // ... and they are poor circles (40 % of the ring): the pipe model judges them.
+  for (int id : {h.a1, h.a1 + 1}) h.slices[static_cast<std::size_t>(id)].coverage = 0.4;
   const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
   // With fewer than 3 coherent samples A must also agree with its parent: A carries 3 m of the
   // 7.5 m beyond n3, so the pipe model gives r(n3) sqrt(3 / 7.5) = 5.9 cm; 11 cm is more than
@@ -230,21 +232,33 @@ TEST(Sweep, PastTheMeasurementTheStemTapersByThePipeModel) {
   EXPECT_EQ(sl[30].verdict, SweepVerdict::Incoherent);
 }
 
+TEST(Sweep, TwoReliableLateralSamplesAreHeldToTheParentOnly) {
+  // The same two 11 cm samples as well-fitted circles: the pipe model (5.9 cm from the
+  // skeleton's lengths) does not overrule them; they are kept, at most the parent's radius.
+  HandSkeleton h = hand_skeleton();
+  h.slices[static_cast<std::size_t>(h.a3)].sampled = false;
+  const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
+  EXPECT_EQ(h.slices[static_cast<std::size_t>(h.a1)].verdict, SweepVerdict::Kept);
+  EXPECT_FALSE(h.slices[static_cast<std::size_t>(h.a1)].added);
+  EXPECT_NEAR(out.node(h.a1).radius, FitOptions{}.child_ratio * out.node(3).radius, 1e-12);  // > 5.9 cm
+}
+
 TEST(Sweep, ReliableSamplesPastTheMeasurementKeepTheirRadius) {
   // A 5 cm branch of even radius, 30 nodes; nodes 0-9 are clean circles, then only every third
   // one is (the others cover 40 % of the ring: a sparse scan). The measurement ends at node 13
-  // (the last with half of its window of 7 reliable); past it, reliable samples within 1.5 x
-  // the pipe model from the last kept one are kept: 15, 18, 21 (at 24 the pipe model, r^2
-  // proportional to the 0.3 m left, allows 0.05 x sqrt(6/9) x 1.5 < 5 cm). Bounding the radius
-  // by the pipe model from node 13 read 4.7 cm at node 15 and 3.6 cm at node 21.
+  // (the last with half of its window of 7 reliable); past it, every reliable sample no thicker
+  // than the measured radius is kept: 15, 18, 21, 24, 27 (the pipe model from node 13 read
+  // 4.7 cm at node 15 and 3.6 cm at node 21; the pipe test from the last kept one dropped 24 and
+  // 27). After the last kept one, the taper bounded by the pipe model from it.
   auto [s, sl] = sampled_axis(std::vector<double>(30, 0.05));
   for (std::size_t k = 10; k < 30; ++k) sl[k].coverage = k % 3 == 0 ? 0.7 : 0.4;
   const FitOptions o;
   const Skeleton out = sweep_radii(s, sl, o);
-  for (int k = 0; k <= 21; ++k) EXPECT_NEAR(out.node(k).radius, 0.05, 1e-12) << k;
-  auto taper = [&](int k) { return 0.05 + (k - 21) / 8.0 * (o.tip_radius - 0.05); };
-  for (int k : {23, 26, 29}) {
-    EXPECT_NEAR(out.node(k).radius, std::min(taper(k), 0.05 * std::sqrt((30.0 - k) / 9.0)), 1e-9) << k;
+  for (int k = 0; k <= 27; ++k) EXPECT_NEAR(out.node(k).radius, 0.05, 1e-12) << k;
+  EXPECT_EQ(sl[27].verdict, SweepVerdict::Kept);
+  auto taper = [&](int k) { return 0.05 + (k - 27) / 2.0 * (o.tip_radius - 0.05); };
+  for (int k : {28, 29}) {
+    EXPECT_NEAR(out.node(k).radius, std::min(taper(k), 0.05 * std::sqrt((30.0 - k) / 3.0)), 1e-9) << k;
   }
 }
 

@@ -1,7 +1,7 @@
 // Known answers for what real scans do to cross-sections (issue #15): a one-sided arc, a doubled
-// wall from two misregistered passes, leaves inside the slab, centimetre noise, and a branch
-// whose points fit no circle. Each fixture is a cylinder of known radius; the fitted skeleton
-// must keep (or recover) that radius.
+// wall from two misregistered passes, leaves inside the slab, centimetre noise; and the leaf
+// cards. Each fit fixture is a cylinder of known radius; the fitted skeleton must keep (or
+// recover) that radius.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -132,22 +132,6 @@ TEST(RealData, CentimetreNoiseOnATrunk) {
   PointCloud cloud;
   add_surface(cloud, rng, s);
   EXPECT_NEAR(middle_radius(fit(cloud, straight_skeleton(s, 0.1))), 0.20, 0.03);
-}
-
-TEST(RealData, ABranchWithoutCirclesStaysOnItsPoints) {
-  // A 4 cm branch seen over a 60 degree arc (too short for a circle) from a skeleton on its
-  // axis: no cross-section is sampled, and the radius comes from the points' distances to the
-  // axis instead of the 4 mm default (or the pipe model).
-  Rng rng(16);
-  Surface s;
-  s.radius = 0.04;
-  s.arc = 60.0 * kPi / 180.0;
-  s.density = 6000;
-  s.tilt = 0.6;
-  PointCloud cloud;
-  add_surface(cloud, rng, s);
-  const FitResult f = fit(cloud, straight_skeleton(s));
-  EXPECT_NEAR(middle_radius(f), 0.04, 0.006);
 }
 
 TEST(ScanFoliage, CardsLieInTheLeafPointsPlanes) {

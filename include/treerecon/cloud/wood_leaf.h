@@ -73,4 +73,9 @@ struct WoodLeafResult {
 // parallel (TBB); the same classes for any thread count.
 WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions& options, Progress& progress);
 
+// A tree stands on its trunk: when the wood starts more than gap_share of the cloud's height
+// above its lowest point (a thick, smooth, fully scanned stem reads as planar, hence leaf, at
+// every scale here), the leaf points below the lowest wood point become wood. Returns how many.
+std::size_t stem_base_to_wood(const PointCloud& cloud, WoodLeafResult& result, double gap_share = 0.05);
+
 }  // namespace treerecon
