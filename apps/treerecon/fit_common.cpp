@@ -193,9 +193,16 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   {
     // The tree's height from every point above the stem's base, as inventories measure it: the
     // wood-only skeleton may stop below a leafy top.
+    // The base: the lowest point within kBaseRadius (horizontally) of the stem's root, which the
+    // wood-only skeleton may place above the ground.
+    constexpr double kBaseRadius = 1.0;  // m
     if (!fit.skeleton.empty() && !all_points.empty()) {
-      const double base = fit.skeleton.node(fit.skeleton.root()).position.z();
-      const double top = static_cast<double>(all_points.bounds().max().z()) + all_points.origin().z();
+      const Eigen::Vector3d root = fit.skeleton.node(fit.skeleton.root()).position - all_points.origin();
+      double base = root.z();
+      for (const Eigen::Vector3f& p : all_points.positions()) {
+        if (std::hypot(p.x() - root.x(), p.y() - root.y()) < kBaseRadius) base = std::min(base, static_cast<double>(p.z()));
+      }
+      const double top = static_cast<double>(all_points.bounds().max().z());
       summary.height = std::max(summary.height, top - base);
     }
     // Crown figures from the points (eval/crown.h); the fit gives only a first guess of the stem's place.
