@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
+#include "treerecon/core/random.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/qsm_io.h"
 #include "treerecon/io/skeleton_io.h"
@@ -158,6 +159,66 @@ TEST(CloudCli, ScanToTree) {
   // A regression guard, not the issue's < 10 % target (that is measured in bench/results/fit.md):
   // the graph skeleton's spur pruning moves this fixture between 8.7 % (6 tips) and 10.0 % (4).
   EXPECT_LT(m["eval"]["invented_surface_share"].get<double>(), 0.12);
+}
+
+// A leaf-on tree: a 6 cm stem (0-2.5 m) with a 3 cm limb, and 400 flat leaves (5 cm) around
+// the top. Leaves become leaf cards with the season's colours; winter and --leaves none have none.
+void write_leafy_tree(const fs::path& path) {
+  Rng rng(21);
+  std::ofstream out(path);
+  auto cylinder = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r, int n) {
+    const Eigen::Vector3d d = (b - a).normalized(), u = d.unitOrthogonal(), v = d.cross(u);
+    for (int i = 0; i < n; ++i) {
+      const double t = rng.uniform(0.0, (b - a).norm()), phi = rng.uniform(0.0, 6.283185307179586);
+      const Eigen::Vector3d p = a + t * d + r * (std::cos(phi) * u + std::sin(phi) * v);
+      out << p.x() + rng.normal(0, 0.002) << " " << p.y() + rng.normal(0, 0.002) << " " << p.z() + rng.normal(0, 0.002) << "\n";
+    }
+  };
+  cylinder({0, 0, 0}, {0, 0, 2.5}, 0.06, 9000);
+  cylinder({0, 0, 1.6}, {0.8, 0, 2.3}, 0.03, 2500);
+  for (int leaf = 0; leaf < 400; ++leaf) {
+    const Eigen::Vector3d c(rng.uniform(-0.8, 1.0), rng.uniform(-0.8, 0.8), rng.uniform(2.0, 3.0));
+    const Eigen::Vector3d n = Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const Eigen::Vector3d a = n.unitOrthogonal(), b = n.cross(a);
+    for (int i = 0; i < 25; ++i) {
+      const Eigen::Vector3d p = c + rng.uniform(-0.025, 0.025) * a + rng.uniform(-0.025, 0.025) * b;
+      out << p.x() << " " << p.y() << " " << p.z() << "\n";
+    }
+  }
+}
+
+TEST(CloudCli, LeafCardsFromTheScanBySeason) {
+  const fs::path d = test::temp_dir();
+  const std::string cloud = (d / "leafy.xyz").string();
+  write_leafy_tree(cloud);
+  auto run = [&](const std::string& name, const std::string& extra) {
+    const auto r = run_cli("cloud " + cloud + " -o " + (d / (name + ".obj")).string() + " --qsm " +
+                           (d / (name + ".csv")).string() + " --report " + (d / (name + ".json")).string() + " " + extra);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return read_json(d / (name + ".json"))["metrics"];
+  };
+  const auto summer = run("summer", "--classes-out " + (d / "classes.ply").string());
+  // Most of the 10 000 leaf points are leaf, most of the 11 500 bark points wood.
+  EXPECT_GT(summer["classes"]["leaf"].get<int>(), 7000);
+  EXPECT_GT(summer["classes"]["wood"].get<int>(), 7000);
+  EXPECT_GT(summer["foliage"]["cards"].get<int>(), 200);
+  std::ifstream mtl(d / "summer.mtl");
+  std::stringstream text;
+  text << mtl.rdbuf();
+  EXPECT_NE(text.str().find("newmtl leaves"), std::string::npos);
+  // The leaves are explained: the mean point-to-model distance stays near the leaves' size.
+  EXPECT_LT(summer["eval"]["points_to_surface_mean_m"].get<double>(), 0.01);
+  EXPECT_TRUE(fs::exists(d / "classes.ply"));
+  const auto winter = run("winter", "--season winter");
+  EXPECT_EQ(winter["foliage"]["cards"].get<int>(), 0);
+  const auto none = run("none", "--leaves none");
+  EXPECT_EQ(none["foliage"]["cards"].get<int>(), 0);
+  // The bark is the same whatever the leaves.
+  EXPECT_DOUBLE_EQ(none["qsm"]["total_volume_m3"].get<double>(), summer["qsm"]["total_volume_m3"].get<double>());
+  const auto bad = run_cli("cloud " + cloud + " -o " + (d / "bad.obj").string() + " --season monsoon");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("--season"), std::string::npos);
+  EXPECT_FALSE(fs::exists(d / "bad.obj"));
 }
 
 }  // namespace
