@@ -22,10 +22,6 @@ constexpr double kCellSpacings = 4.0;
 // Points that fix a card's plane: a cell with fewer borrows its nearest leaf points.
 constexpr std::size_t kPlanePoints = 8;
 
-std::uint8_t lerp8(std::uint8_t a, std::uint8_t b, double t) {
-  return static_cast<std::uint8_t>(std::clamp(std::lround(a + (b - a) * t), 0L, 255L));
-}
-
 struct Cell {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
@@ -120,21 +116,7 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
     const double len = size, wid = size / o.leaf_aspect;
     const Eigen::Vector3d base = centre - 0.5 * len * along, tip = centre + 0.5 * len * along;
     const Eigen::Vector3d half = 0.5 * wid * side;
-    Rgba8 col{};
-    for (std::size_t k = 0; k < 3; ++k) {
-      col[k] = static_cast<std::uint8_t>(std::clamp(std::lround(lerp8(look.color_a[k], look.color_b[k], tint) * shade), 0L, 255L));
-    }
-    col[3] = 255;
-    const auto b = static_cast<std::uint32_t>(mesh.positions.size());
-    for (const Eigen::Vector3d& p : {Eigen::Vector3d(base - half), Eigen::Vector3d(base + half),
-                                     Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half)}) {
-      mesh.positions.push_back(p.cast<float>());
-      mesh.normals.push_back(normal.cast<float>());
-      mesh.colors.push_back(col);
-    }
-    mesh.uvs.insert(mesh.uvs.end(), {Eigen::Vector2f(0, 0), Eigen::Vector2f(1, 0), Eigen::Vector2f(1, 1),
-                                     Eigen::Vector2f(0, 1)});
-    mesh.indices.insert(mesh.indices.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+    append_leaf_card(mesh, base, tip, half, normal, leaf_color(look, tint, shade));
     ++out.cards;
   }
   if (mesh.indices.empty()) {

@@ -112,6 +112,29 @@ std::vector<std::uint8_t> leaf_texture_png(int size) {
   return png::encode(rgba.data(), size, size, 4);
 }
 
+Rgba8 leaf_color(const SeasonLook& look, double t, double shade) {
+  Rgba8 col{};
+  for (std::size_t k = 0; k < 3; ++k) {
+    col[k] = static_cast<std::uint8_t>(std::clamp(std::lround(lerp8(look.color_a[k], look.color_b[k], t) * shade), 0L, 255L));
+  }
+  col[3] = 255;
+  return col;
+}
+
+void append_leaf_card(Mesh& mesh, const Eigen::Vector3d& base, const Eigen::Vector3d& tip, const Eigen::Vector3d& half,
+                      const Eigen::Vector3d& normal, const Rgba8& color) {
+  const auto b = static_cast<std::uint32_t>(mesh.positions.size());
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(base - half), Eigen::Vector3d(base + half),
+                                   Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half)}) {
+    mesh.positions.push_back(p.cast<float>());
+    mesh.normals.push_back(normal.cast<float>());
+    mesh.colors.push_back(color);
+  }
+  mesh.uvs.insert(mesh.uvs.end(), {Eigen::Vector2f(0, 0), Eigen::Vector2f(1, 0), Eigen::Vector2f(1, 1),
+                                   Eigen::Vector2f(0, 1)});
+  mesh.indices.insert(mesh.indices.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+}
+
 Material leaf_material() {
   Material m;
   m.name = "leaves";
@@ -178,12 +201,7 @@ Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season seas
     const Eigen::Vector3d normal = side.cross(dir).normalized();
     const double t = rng.uniform();
     const double shade = rng.uniform(0.9, 1.05);
-    Rgba8 col{};
-    for (int k = 0; k < 3; ++k) {
-      col[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(std::clamp(
-          std::lround(lerp8(look.color_a[static_cast<std::size_t>(k)], look.color_b[static_cast<std::size_t>(k)], t) * shade), 0L, 255L));
-    }
-    col[3] = 255;
+    const Rgba8 col = leaf_color(look, t, shade);
     if (clip) {
       // Shrink about the base while a corner is outside. The corners lie within
       // 0.5 * hypot(len, wid) of the card's centre, so one distance there usually settles it.
@@ -196,18 +214,7 @@ Mesh make_foliage(const Skeleton& skeleton, const FoliageOptions& o, Season seas
         wid *= 0.6;
       }
     }
-    const auto b = static_cast<std::uint32_t>(mesh.positions.size());
-    const Eigen::Vector3d half = 0.5 * wid * side;
-    const Eigen::Vector3d tip = base + len * dir;
-    for (const Eigen::Vector3d& p : {Eigen::Vector3d(base - half), Eigen::Vector3d(base + half),
-                                     Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half)}) {
-      mesh.positions.push_back(p.cast<float>());
-      mesh.normals.push_back(normal.cast<float>());
-      mesh.colors.push_back(col);
-    }
-    mesh.uvs.insert(mesh.uvs.end(), {Eigen::Vector2f(0, 0), Eigen::Vector2f(1, 0), Eigen::Vector2f(1, 1),
-                                     Eigen::Vector2f(0, 1)});
-    mesh.indices.insert(mesh.indices.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+    append_leaf_card(mesh, base, base + len * dir, 0.5 * wid * side, normal, col);
   };
 
   for (int id : pre) {

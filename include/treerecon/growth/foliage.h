@@ -49,6 +49,13 @@ struct SeasonLook {
 };
 SeasonLook season_look(Season s);
 
+// A card's colour: between the season's two colours at t (0..1), times shade; opaque.
+Rgba8 leaf_color(const SeasonLook& look, double t, double shade);
+// Appends one leaf card: the quad base -/+ half, tip +/- half (UV v from the stem 0 to the tip
+// 1), one normal and colour for its four vertices.
+void append_leaf_card(Mesh& mesh, const Eigen::Vector3d& base, const Eigen::Vector3d& tip, const Eigen::Vector3d& half,
+                      const Eigen::Vector3d& normal, const Rgba8& color);
+
 // The leaf cards' material: "leaves", double-sided, alpha mask, leaf_texture_png(128), white base
 // colour (the vertex colours tint it).
 Material leaf_material();
