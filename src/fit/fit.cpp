@@ -350,6 +350,10 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
   const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
   const double noise = scan_noise(skeleton, slices, o);
   std::vector<double> r(skeleton.size(), kNaN);
+  // Whether the axis distances were measured (fit_skeleton; not for hand-made slices): then a
+  // circle at a node that owns (almost) no points is of other branches' points.
+  const bool points_measured =
+      std::any_of(slices.begin(), slices.end(), [](const FitSlice& sl) { return sl.axis_points > 0; });
   // The node's own points form a shell around its axis (FitSlice::axis_radius is a radius).
   auto shell = [&](const FitSlice& sl) {
     return sl.axis_points >= o.min_axis_points && std::isfinite(sl.axis_radius) &&
@@ -431,8 +435,8 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         sl.verdict = SweepVerdict::InsideBranch;
         continue;
       }
-      if (sl.axis_points >= o.min_axis_points &&
-          sl.direct_radius > o.circle_support * sl.axis_outer + o.support_margin) {
+      if (points_measured && (sl.axis_points < o.min_axis_points ||
+                              sl.direct_radius > o.circle_support * sl.axis_outer + o.support_margin)) {
         sl.verdict = SweepVerdict::Unsupported;
         continue;
       }

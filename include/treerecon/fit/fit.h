@@ -59,9 +59,10 @@ struct FitOptions {
   // taper.
   std::size_t min_axis_points = 5;
   // ... when the points form a shell around the axis: their lower quartile distance at least
-  // axis_shell x the median (bark with noise well below the radius: ~0.9; an axis off the centre
-  // of a thin twig by half its radius: 0.6-0.75; a uniform scatter around a line: below 0.5).
-  double axis_shell = 0.6;
+  // axis_shell x the median (bark with noise well below the radius: ~0.9; a scatter filling a
+  // disc, as crown points around a stem in a sparse airborne scan: 0.64-0.71, which says nothing
+  // of a radius: 0.6 read the airborne oak's stem as 1.4 m thick).
+  double axis_shell = 0.75;
   // A circle wider than circle_support x the 90th percentile distance of the node's own points
   // to the axis (+ support_margin) is not of this node (sparse airborne scans: a 66 cm circle
   // through crown points at a trunk whose own points lie within 10-20 cm of it). The outer
@@ -84,8 +85,9 @@ enum class SweepVerdict : std::uint8_t {
   AbovePipe,     // on an axis with few samples: above pipe_tolerance x the pipe model's radius
   TooThick,      // more than (1 + consistency) x the axis' bound: a lateral's parent radius at
                  // the junction, the stem's base radius (radii do not grow towards the tips)
-  Unsupported,   // wider than the node's own points allow: circle_support x their 90th percentile
-                 // distance to the axis + support_margin (a circle through other branches or the crown)
+  Unsupported,   // wider than the node's own points allow (circle_support x their 90th percentile
+                 // distance to the axis + support_margin), or at a node with fewer than
+                 // min_axis_points of its own: a circle through other branches or the crown
 };
 const char* sweep_verdict_name(SweepVerdict v);
 
