@@ -288,19 +288,71 @@ namespace treerecon {
 std::size_t stem_base_to_wood(const PointCloud& cloud, WoodLeafResult& r, double gap_share) {
   if (r.classes.size() != cloud.size() || cloud.empty()) return 0;
   const int up = cloud.up() == UpAxis::Y ? 1 : 2;
+  const int a0 = up == 1 ? 0 : 0, a1 = up == 1 ? 2 : 1;  // the horizontal axes
+  const std::vector<Eigen::Vector3f>& pts = cloud.positions();
   float lo = std::numeric_limits<float>::infinity(), hi = -lo, wood_lo = lo;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const float z = cloud.positions()[i][up];
+    const float z = pts[i][up];
     lo = std::min(lo, z);
     hi = std::max(hi, z);
     if (r.classes[i] == kWoodClass) wood_lo = std::min(wood_lo, z);
   }
-  if (!(hi > lo) || !(wood_lo - lo > gap_share * (hi - lo))) return 0;
+  if (!(hi > lo)) return 0;
   std::size_t changed = 0;
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (r.classes[i] == kLeafClass && cloud.positions()[i][up] < wood_lo) {
-      r.classes[i] = kWoodClass;
-      ++changed;
+  auto make_wood = [&](std::size_t i) {
+    if (r.classes[i] != kLeafClass) return;
+    r.classes[i] = kWoodClass;
+    ++changed;
+  };
+  if (wood_lo - lo > gap_share * (hi - lo)) {
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      if (pts[i][up] < wood_lo) make_wood(i);
+    }
+  }
+  // Then the stem is followed up band by band: the points within kStemRadii x its radius of its
+  // centre are wood (a thick smooth stem reads as leaf all the way up, not only at its base),
+  // until the band has too few such points (a fork, occlusion, the top).
+  constexpr double kStemRadii = 1.5;
+  constexpr double kBandSpacings = 5.0;
+  constexpr std::size_t kMinBandPoints = 8;
+  const double band = std::max(kBandSpacings * r.spacing, 1e-3 * (hi - lo));
+  std::vector<std::uint32_t> order(cloud.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) { return pts[x][up] < pts[y][up]; });
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  std::size_t q = 0;
+  std::vector<std::uint32_t> in_band;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double radius = -1.0;
+  for (double z0 = lo; z0 < hi; z0 += band) {
+    in_band.clear();
+    while (q < order.size() && pts[order[q]][up] < z0 + band) in_band.push_back(order[q++]);
+    if (in_band.size() < kMinBandPoints) break;
+    std::vector<std::uint32_t> stem;
+    if (radius < 0) {
+      stem = in_band;  // the base band: the stem is all of it
+    } else {
+      for (std::uint32_t i : in_band) {
+        const Eigen::Vector2d p(pts[i][a0], pts[i][a1]);
+        if ((p - centre).norm() <= kStemRadii * radius + band) stem.push_back(i);
+      }
+    }
+    if (stem.size() < kMinBandPoints) break;
+    std::vector<double> xs, ys;
+    for (std::uint32_t i : stem) {
+      xs.push_back(pts[i][a0]);
+      ys.push_back(pts[i][a1]);
+    }
+    centre = {median(xs), median(ys)};
+    std::vector<double> d;
+    for (std::uint32_t i : stem) d.push_back((Eigen::Vector2d(pts[i][a0], pts[i][a1]) - centre).norm());
+    const double rr = median(d);
+    radius = radius < 0 ? rr : std::min(radius, rr);
+    for (std::uint32_t i : stem) {
+      if ((Eigen::Vector2d(pts[i][a0], pts[i][a1]) - centre).norm() <= kStemRadii * radius) make_wood(i);
     }
   }
   r.wood += changed;
