@@ -127,8 +127,20 @@ static const bool registered = register_command(
           leaves.leaf.resize(clean.size());
           for (std::size_t i = 0; i < clean.size(); ++i) leaves.leaf[i] = classes.classes[i] == kLeafClass;
         }
-        const Skeleton skeleton = skeletonize(wood, a->input, so, ctx.progress, ctx.report);
-        fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
+        const bool wood_only = wood.size() < clean.size();
+        try {
+          const Skeleton skeleton = skeletonize(wood, a->input, so, ctx.progress, ctx.report);
+          fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
+        } catch (const InputError& e) {
+          // The wood alone may be too little to fit (a few scattered linear bits of a bare,
+          // smooth stem): then every point is fitted, as without the classification.
+          if (!wood_only) throw;
+          ctx.progress.warn(a->input + ": the " + std::to_string(wood.size()) +
+                            " wood points could not be fitted alone (" + e.what() + "); fitting every point");
+          ctx.report.set("classes/fitted_every_point", true);
+          const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
+          fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
+        }
         if (!a->classes_out.empty()) {
           auto s = ctx.report.stage("write classes");
           PointCloud classified = clean;  // in the input's frame
