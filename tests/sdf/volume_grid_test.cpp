@@ -103,7 +103,7 @@ TEST(VolumeGrid, OutsideTheGridAndNonFinitePoints) {
   const Volume v(crown_stack(80, 0.1, 2), PrimitiveKind::Cylinder, 0.05, {1, 0.1});
   expect_grid_equals_scan(v, probes(v, 50.0, 3000, 9), "far");
   const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
-  for (const Eigen::Vector3d p : {Eigen::Vector3d(nan, 1, 0), Eigen::Vector3d(0, nan, 0), Eigen::Vector3d(0, 1, nan),
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(nan, 1, 0), Eigen::Vector3d(0, nan, 0), Eigen::Vector3d(0, 1, nan),
                                   Eigen::Vector3d(inf, 1, 0), Eigen::Vector3d(0, -inf, 0), Eigen::Vector3d(1e300, 1e300, 1e300)}) {
     const double a = v.distance(p), r = v.distance_reference(p);
     EXPECT_TRUE((std::isnan(a) && std::isnan(r)) || a == r || std::abs(a - r) < 1e-12) << p.transpose() << ": " << a << " vs " << r;
