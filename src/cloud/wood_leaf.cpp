@@ -288,7 +288,7 @@ namespace treerecon {
 std::size_t stem_base_to_wood(const PointCloud& cloud, WoodLeafResult& r, double gap_share) {
   if (r.classes.size() != cloud.size() || cloud.empty()) return 0;
   const int up = cloud.up() == UpAxis::Y ? 1 : 2;
-  const int a0 = up == 1 ? 0 : 0, a1 = up == 1 ? 2 : 1;  // the horizontal axes
+  const int a0 = 0, a1 = up == 1 ? 2 : 1;  // the horizontal axes
   const std::vector<Eigen::Vector3f>& pts = cloud.positions();
   float lo = std::numeric_limits<float>::infinity(), hi = -lo, wood_lo = lo;
   for (std::size_t i = 0; i < cloud.size(); ++i) {

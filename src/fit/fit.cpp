@@ -491,10 +491,9 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       known = coherent;
     } else {
       // Otherwise the method's rule: samples within the tolerance of their window's median
-      // (a lone one included); a lateral's must also be consistent with the parent: at most
-      // pipe_tolerance x the pipe model's radius at the junction. (Not at the node: r^2
-      // proportional to the length carried goes to 0 at the tip, so a twig of even radius
-      // would lose its outer samples; a 2 cm one read 1.5 cm.)
+      // (a lone one included); a lateral's must also be consistent with the parent: a reliable
+      // one at most (1 + consistency) x the parent's radius, another at most pipe_tolerance x
+      // the pipe model's radius at its node.
       known = near_median;
       known.erase(std::remove_if(known.begin(), known.end(),
                                  [&](std::size_t k) {
@@ -639,14 +638,24 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     // L1 antitone fit), at most the last kept radius (a lateral without any: child_ratio x its
     // parent), then the taper after the last node with points.
     {
+      // A node whose own points say its radius (not inside an already swept tube).
+      auto has_evidence = [&](std::size_t k) {
+        const FitSlice& sl = slice(k);
+        return shell(sl) && sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)));
+      };
+      // The median axis radius of the listed nodes within `window` nodes of list[q].
+      auto window_axis_radius = [&](const std::vector<std::size_t>& list, std::size_t q) {
+        std::vector<double> win;
+        for (std::size_t j : list) {
+          if ((j > list[q] ? j - list[q] : list[q] - j) <= w) win.push_back(slice(j).axis_radius);
+        }
+        return median_of(win);
+      };
       const bool any_kept = !known.empty();
       const std::size_t anchor = any_kept ? *std::max_element(known.begin(), known.end()) : 0;
       std::vector<std::size_t> ev;
       for (std::size_t k = any_kept ? anchor + 1 : 0; k < m; ++k) {
-        const FitSlice& sl = slice(k);
-        if (shell(sl) && sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
-          ev.push_back(k);
-        }
+        if (has_evidence(k)) ev.push_back(k);
       }
       if (!ev.empty()) {
         const double upper = std::max(tip, any_kept ? v[anchor] : (lateral ? o.child_ratio * parent_r : INFINITY));
@@ -657,12 +666,8 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
           values.push_back(v[anchor]);
         }
         for (std::size_t q = 0; q < ev.size(); ++q) {
-          std::vector<double> win;
-          for (std::size_t j : ev) {
-            if ((j > ev[q] ? j - ev[q] : ev[q] - j) <= w) win.push_back(slice(j).axis_radius);
-          }
           list.push_back(ev[q]);
-          values.push_back(std::clamp(median_of(win), tip, upper));
+          values.push_back(std::clamp(window_axis_radius(ev, q), tip, upper));
         }
         values = antitone_l1(values);
         fill(list, values, any_kept ? anchor : 0);
@@ -678,18 +683,10 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         for (std::size_t k : kept_sorted) is_kept[k] = true;
         std::vector<std::size_t> gap;
         for (std::size_t k = 0; k < anchor; ++k) {
-          if (is_kept[k]) continue;
-          const FitSlice& sl = slice(k);
-          if (shell(sl) && sl.verdict != SweepVerdict::InsideBranch && !(lateral && inside_swept(pos(k)))) {
-            gap.push_back(k);
-          }
+          if (!is_kept[k] && has_evidence(k)) gap.push_back(k);
         }
-        std::vector<double> gap_r(gap.size());
+        // (The bounds read kept nodes only, so the gap nodes can be set in place.)
         for (std::size_t q = 0; q < gap.size(); ++q) {
-          std::vector<double> win;
-          for (std::size_t j : gap) {
-            if ((j > gap[q] ? j - gap[q] : gap[q] - j) <= w) win.push_back(slice(j).axis_radius);
-          }
           const std::size_t k = gap[q];
           const auto after = std::upper_bound(kept_sorted.begin(), kept_sorted.end(), k);
           double lo = tip, hi = (1.0 + o.consistency) * v[*after];
@@ -698,9 +695,8 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
             lo = std::max(tip, std::min(before, v[*after]));
             hi = std::max(before, v[*after]);
           }
-          gap_r[q] = std::clamp(median_of(win), std::min(lo, hi), hi);
+          v[k] = std::clamp(window_axis_radius(gap, q), std::min(lo, hi), hi);
         }
-        for (std::size_t q = 0; q < gap.size(); ++q) v[gap[q]] = gap_r[q];
       }
     }
     for (std::size_t k : known) {

@@ -54,7 +54,7 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
   double size = o.leaf_size;
   if (!(size > 0)) size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
   out.leaf_size = size;
-  // Cells in first-seen order of a sorted key list, so the result does not depend on hashing.
+  // Cells gathered by hash, then sorted by key, so the result does not depend on hashing.
   const float inv = static_cast<float>(1.0 / size);
   std::unordered_map<std::int64_t, std::size_t> index;
   std::vector<Cell> cells;
