@@ -8,6 +8,7 @@
 #include "treerecon/growth/growth.h"
 #include "treerecon/growth/parameters.h"
 #include "treerecon/growth/preview.h"
+#include "treerecon/growth/silhouette_tree.h"
 #include "treerecon/growth/splines.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/mesh/tube_mesher.h"
@@ -113,7 +114,31 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
     auto s = ctx.report.stage("growth");
     ctx.progress.begin("grow: " + a.species + ", " + a.season + ", seed " + std::to_string(a.seed));
     try {
-      tree = grow_tree(gv, params, fo, season, a.seed, ctx.progress);
+      if (mask && volume.scale_m_per_px > 0) {
+        // A silhouette: the tree is built from its medial axis so its front view is the mask
+        // (see silhouette_tree.h); the volume gives the frame and the crown-fill metric.
+        SilhouetteRaster raster{mask->width, mask->height, &mask->pixels};
+        SilhouetteFrame frame{volume.scale_m_per_px, volume.source.axis_px, volume.source.root_row_px};
+        SilhouetteTreeOptions so;
+        so.seed = a.seed;
+        so.season = season;
+        SilhouetteTree st = grow_silhouette_tree(raster, frame, params, fo, so, source);
+        for (const auto& w : st.warnings) ctx.progress.warn(source + ": " + w);
+        ctx.report.set("silhouette/trunk_width_px", st.wood.trunk_width_px);
+        ctx.report.set("silhouette/trunk_lean", st.wood.trunk_lean);
+        ctx.report.set("silhouette/stems", st.wood.stems);
+        ctx.report.set("silhouette/crown_only", st.wood.crown_only);
+        ctx.report.set("silhouette/crown_pixels", st.wood.crown_pixels);
+        ctx.report.set("silhouette/wood_pixels", st.wood.wood_pixels);
+        ctx.report.set("silhouette/twigs", st.twigs);
+        tree.skeleton = std::move(st.skeleton);
+        tree.foliage = std::move(st.foliage);
+        tree.leaf_cards = st.leaf_cards;
+        tree.stats.internodes = static_cast<int>(tree.skeleton.size()) - 1;
+        tree.fill = crown_fill(gv, tree.skeleton, tree.foliage);
+      } else {
+        tree = grow_tree(gv, params, fo, season, a.seed, ctx.progress);
+      }
     } catch (const InputError& e) {
       if (e.file() == "volume") throw InputError(source, e.detail());  // name the user's file
       throw;

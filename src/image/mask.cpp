@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <optional>
 #include <array>
@@ -15,6 +16,14 @@
 namespace treerecon {
 
 namespace {
+
+// A blob this close to the tree (a part of the kept silhouette's height) is part of it.
+constexpr double kAttachGap = 0.15;
+// Drawn masks: background holes smaller than this part of the silhouette's area are filled.
+constexpr double kHoleFraction = 0.0005;
+// An anti-aliased or RGB mask: (nearly) every pixel grey, most of them near black or white.
+constexpr double kSoftMaskGrey = 0.99, kSoftMaskBinary = 0.85;
+constexpr int kGreyChroma = 16, kBinaryMargin = 32;
 
 cv::Mat as_mat(const Mask& m) {
   return cv::Mat(m.height, m.width, CV_8UC1, const_cast<std::uint8_t*>(m.pixels.data())).clone();
@@ -48,6 +57,23 @@ double otsu(const cv::Mat& values, double hi) {
   return t * hi / 255.0;
 }
 
+// An anti-aliased or RGB-saved drawn mask: grey everywhere and mostly black or white (photos,
+// even greyscale ones, have far fewer near-binary pixels; see docs/volume.md).
+bool looks_like_soft_mask(const RgbImage& img) {
+  if (img.empty()) return false;
+  std::size_t grey = 0, binary = 0;
+  const std::size_t n = img.pixels.size() / 3;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int r = img.pixels[3 * i], g = img.pixels[3 * i + 1], b = img.pixels[3 * i + 2];
+    if (std::max({r, g, b}) - std::min({r, g, b}) > kGreyChroma) continue;
+    ++grey;
+    const int v = (r + g + b) / 3;
+    binary += (v <= kBinaryMargin || v >= 255 - kBinaryMargin) ? 1 : 0;
+  }
+  return static_cast<double>(grey) >= kSoftMaskGrey * static_cast<double>(n) &&
+         static_cast<double>(binary) >= kSoftMaskBinary * static_cast<double>(n);
+}
+
 }  // namespace
 
 Mask keep_grounded_component(const Mask& mask, int tolerance_px, std::vector<std::string>& warnings, int* components) {
@@ -76,20 +102,53 @@ Mask keep_grounded_component(const Mask& mask, int tolerance_px, std::vector<std
     if (bottom < ground - tolerance_px) continue;
     if (best < 0 || stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA)) best = i;
   }
-  int dropped = 0, dropped_area = 0;
+  // Foliage masses drawn apart from the stem (a crown floating over its trunk, blobs beside it)
+  // belong to the tree when they are close to it: within kAttachGap of the kept part's height.
+  // Grounded components are other trees and are never attached.
+  std::vector<std::uint8_t> keep(static_cast<std::size_t>(n), 0);
+  keep[static_cast<std::size_t>(best)] = 1;
+  for (bool grew = true; grew;) {
+    grew = false;
+    int top = mask.height, bottom = -1;
+    for (int i = 1; i < n; ++i)
+      if (keep[static_cast<std::size_t>(i)]) {
+        top = std::min(top, stats.at<int>(i, cv::CC_STAT_TOP));
+        bottom = std::max(bottom, stats.at<int>(i, cv::CC_STAT_TOP) + stats.at<int>(i, cv::CC_STAT_HEIGHT) - 1);
+      }
+    const double gap = kAttachGap * (bottom - top + 1);
+    cv::Mat outside(labels.size(), CV_8U);
+    for (int y = 0; y < labels.rows; ++y)
+      for (int x = 0; x < labels.cols; ++x) outside.at<std::uint8_t>(y, x) = keep[static_cast<std::size_t>(labels.at<int>(y, x))] ? 0 : 255;
+    cv::Mat dist;
+    cv::distanceTransform(outside, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    std::vector<float> nearest(static_cast<std::size_t>(n), std::numeric_limits<float>::max());
+    for (int y = 0; y < labels.rows; ++y)
+      for (int x = 0; x < labels.cols; ++x) {
+        const int l = labels.at<int>(y, x);
+        if (l > 0) nearest[static_cast<std::size_t>(l)] = std::min(nearest[static_cast<std::size_t>(l)], dist.at<float>(y, x));
+      }
+    for (int i = 1; i < n; ++i) {
+      if (keep[static_cast<std::size_t>(i)] || !significant(i)) continue;
+      const int b = stats.at<int>(i, cv::CC_STAT_TOP) + stats.at<int>(i, cv::CC_STAT_HEIGHT) - 1;
+      if (b >= ground - tolerance_px) continue;
+      if (nearest[static_cast<std::size_t>(i)] <= gap) keep[static_cast<std::size_t>(i)] = 1, grew = true;
+    }
+  }
+  int dropped = 0, dropped_area = 0, kept_area = 0;
   for (int i = 1; i < n; ++i) {
-    if (i == best || !significant(i)) continue;
+    if (keep[static_cast<std::size_t>(i)]) kept_area += stats.at<int>(i, cv::CC_STAT_AREA);
+    if (keep[static_cast<std::size_t>(i)] || !significant(i)) continue;
     ++dropped;
     dropped_area = std::max(dropped_area, stats.at<int>(i, cv::CC_STAT_AREA));
   }
   if (dropped > 0)
-    warnings.push_back("kept the silhouette that reaches the ground (" + std::to_string(stats.at<int>(best, cv::CC_STAT_AREA)) +
+    warnings.push_back("kept the silhouette that reaches the ground (" + std::to_string(kept_area) +
                        " px); dropped " + std::to_string(dropped) + " separate blob(s), the largest " +
                        std::to_string(dropped_area) + " px");
   Mask out(mask.width, mask.height);
   for (int y = 0; y < labels.rows; ++y) {
     const int* row = labels.ptr<int>(y);
-    for (int x = 0; x < labels.cols; ++x) out.set(x, y, row[x] == best);
+    for (int x = 0; x < labels.cols; ++x) out.set(x, y, keep[static_cast<std::size_t>(row[x])] != 0);
   }
   return out;
 }
@@ -118,9 +177,22 @@ Mask clean_mask(const Mask& mask, double strength, const std::string& source, st
     cv::morphologyEx(m, m, cv::MORPH_OPEN, ellipse(odd(std::max(3.0, 0.006 * h * strength))));
     cv::medianBlur(m, m, std::min(9, odd(std::max(3.0, 0.008 * h * strength))));
   } else {
-    cv::morphologyEx(m, m, cv::MORPH_OPEN, ellipse(3));
-    cv::morphologyEx(m, m, cv::MORPH_CLOSE, ellipse(3));
-    cv::medianBlur(m, m, 3);
+    // Drawn masks keep every pixel of the drawing (twigs one pixel wide included): specks are
+    // dropped by component (keep_grounded_component) and only pinholes are filled, so drawn
+    // gaps in the crown stay.
+    cv::Mat holes = m == 0, labels, st, centroids;
+    const int nh = cv::connectedComponentsWithStats(holes, labels, st, centroids, 4, CV_32S);
+    const double max_hole = std::max(4.0, kHoleFraction * static_cast<double>(area));
+    std::vector<std::uint8_t> fill(static_cast<std::size_t>(nh), 0);
+    for (int i = 1; i < nh; ++i) {
+      const int x0 = st.at<int>(i, cv::CC_STAT_LEFT), y0 = st.at<int>(i, cv::CC_STAT_TOP);
+      const bool border = x0 == 0 || y0 == 0 || x0 + st.at<int>(i, cv::CC_STAT_WIDTH) == m.cols ||
+                          y0 + st.at<int>(i, cv::CC_STAT_HEIGHT) == m.rows;
+      fill[static_cast<std::size_t>(i)] = !border && st.at<int>(i, cv::CC_STAT_AREA) <= max_hole ? 1 : 0;
+    }
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x)
+        if (fill[static_cast<std::size_t>(labels.at<int>(y, x))]) m.at<std::uint8_t>(y, x) = 255;
   }
   Mask cleaned = keep_grounded_component(from_mat(m), std::max(2, static_cast<int>(0.02 * h)), warnings, components);
   const std::size_t kept = cleaned.count();
@@ -396,7 +468,7 @@ MaskResult extract_mask(const std::string& path, const MaskOptions& options, Rep
   if (img.has_transparency && !options.force_mask) {
     r.mode = "alpha";
     r.raw = img.alpha;
-  } else if (options.force_mask || img.looks_like_mask) {
+  } else if (options.force_mask || img.looks_like_mask || looks_like_soft_mask(img.rgb)) {
     r.mode = "mask";
     r.raw = Mask(img.rgb.width, img.rgb.height);
     for (std::size_t i = 0; i < r.raw.pixels.size(); ++i) {
