@@ -49,6 +49,10 @@ constexpr double kMinRadiusPx = 0.3;
 // this many pixels are dropped.
 constexpr int kMinPiecePx = 4;
 constexpr int kCropMargin = 2;
+// Twigs are at most this many leaf lengths thick (about 1 cm for a 10 m tree's 0.35 m leaves).
+constexpr double kTwigRadius = 0.03;
+// Twigs reach at most this many leaf lengths beyond the medial disk of the crown limb they grow on.
+constexpr double kMaxTwigLeaves = 2.5;
 // Rim leaves: one every this many leaf lengths along the crown's outline, tilted out of the
 // front plane by at most this angle (radians), so the outline stays covered from the front.
 constexpr double kRimSpacing = 0.5;
@@ -480,6 +484,8 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   // foliage mass; all beyond is crown.
   std::vector<std::uint8_t> crown_px(n, 0);
   {
+    // A path through a foliage mass that narrows back to the wood it came from (a frond or a
+    // limb leaving a junction's wide disk) is wood again.
     std::vector<float> run_min(n, 0.0f);
     for (std::size_t i : order) {
       if (!alive[i]) continue;
@@ -489,12 +495,14 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       const bool has_parent = parent[i] >= 0 && alive[static_cast<std::size_t>(parent[i])];
       const std::size_t pi = has_parent ? static_cast<std::size_t>(parent[i]) : i;
       double m = has_parent ? run_min[pi] : trunk_r_px;
-      if (crown_only || (has_parent && crown_px[pi])) {
+      if (crown_only && !has_parent) {
         crown_px[i] = 1;
+      } else if (has_parent && crown_px[pi]) {
+        crown_px[i] = d > m ? 1 : 0;  // m: the wood radius where the crown was entered
       } else if (d > kBlobTrunkRatio * m && d >= kMinBlobRadiusPx) {
         crown_px[i] = 1;
       }
-      if (h > kTrunkBandHi * hpx) m = std::min(m, d);
+      if (!crown_px[i] && h > kTrunkBandHi * hpx) m = std::min(m, d);
       run_min[i] = static_cast<float>(std::max(kMinRadiusPx, m));
     }
   }
@@ -657,7 +665,10 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       const double d = (sk.node(id).position - target).squaredNorm();
       if (d < bd) bd = d, best = id;
     }
+    // Too far from any crown limb: an uncovered end of a line or spur, not foliage.
     if (best < 0 || bd < 1e-12) return -1;
+    const double reach = std::max(0.0, din_node[static_cast<std::size_t>(best)]) * scale + kMaxTwigLeaves * leaf_len;
+    if (bd > reach * reach) return -1;
     const Eigen::Vector3d a = sk.node(best).position;
     const double len = std::sqrt(bd);
     const int segs = std::clamp(static_cast<int>(std::ceil(len / leaf_len)), 1, 4);
@@ -755,7 +766,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         anchor[u] = an;
         const double ra = sk.node(an).radius;
         double r = ra * std::pow(q[u] / q[static_cast<std::size_t>(an)], 1.0 / e);
-        if (!is_twig[u]) r = std::min(r, (din_node[u] - kEdgeOffsetPx) * scale);
+        r = is_twig[u] ? std::min(r, kTwigRadius * leaf_len) : std::min(r, (din_node[u] - kEdgeOffsetPx) * scale);
         nd.radius = std::max(min_r, std::min(r, pr));
       }
     }
@@ -769,6 +780,64 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       if (nd.parent < 0 || nd.parent == root_node || nd.children.size() != 1 || is_twig[id]) continue;
       const Eigen::Vector3d mid = 0.5 * (pos[static_cast<std::size_t>(nd.parent)] + pos[static_cast<std::size_t>(nd.children.front())]);
       sk.node(static_cast<int>(id)).position = 0.5 * (pos[id] + mid);
+    }
+  }
+
+  // The tree is exactly as tall as the drawing: a twig reaches the middle of the topmost row's
+  // first run (the medial axis ends a radius below the top).
+  {
+    const int ty = kCropMargin;
+    int x0 = -1, x1 = -1;
+    for (int x = 0; x < g.w; ++x)
+      if (fg[g.at(x, ty)]) {
+        if (x0 < 0) x0 = x;
+        x1 = x;
+      } else if (x0 >= 0) {
+        break;
+      }
+    if (x0 >= 0) {
+      const Eigen::Vector3d target(to_x(0.5 * (x0 + x1) + 0.5), to_y(ty + 0.5), 0.0);
+      int best = -1;
+      double bd = kInf;
+      for (std::size_t id = 0; id < sk.size(); ++id) {
+        const double d = (sk.node(static_cast<int>(id)).position - target).squaredNorm();
+        if (d < bd) bd = d, best = static_cast<int>(id);
+      }
+      if (best >= 0 && bd > 0.25 * scale * scale) {
+        const Eigen::Vector3d a = sk.node(best).position;
+        const int segs = std::clamp(static_cast<int>(std::ceil(std::sqrt(bd) / (kMaxStepPx * scale))), 1, 8);
+        int prev = best;
+        for (int k = 1; k <= segs; ++k) {
+          const Eigen::Vector3d q = a + (target - a) * (static_cast<double>(k) / segs);
+          prev = sk.add_node(q, std::max(kMinRadiusPx * scale, std::min(sk.node(prev).radius, -sd_px(crop_x(q.x()), crop_y(q.y())) * scale)), prev);
+          is_crown.push_back(0);
+          is_twig.push_back(1);
+          din_node.push_back(0);
+        }
+        sk.node(prev).radius = kMinRadiusPx * scale;
+      }
+    }
+  }
+
+  // The medial axis stops one radius short of a drawn line's end: wood tips continue along
+  // their chain by that radius while inside the silhouette.
+  for (std::size_t id = 0; id < sk.size(); ++id) {
+    auto& nd = sk.node(static_cast<int>(id));
+    if (!nd.children.empty() || nd.parent < 0 || is_twig[id] || is_crown[id]) continue;
+    const Eigen::Vector3d d = nd.position - sk.node(nd.parent).position;
+    if (d.norm() < 1e-12) continue;
+    const Eigen::Vector3d dir = d.normalized();
+    const double reach = std::max(0.0, din_node[id] - kEdgeOffsetPx) * scale;
+    for (double t = reach; t > 0.25 * reach; t *= 0.5) {
+      const Eigen::Vector3d q = nd.position + t * dir;
+      if (sd_px(crop_x(q.x()), crop_y(q.y())) <= -kEdgeOffsetPx) {
+        const int tip = sk.add_node(q, std::max(kMinRadiusPx * scale, 0.5 * nd.radius), static_cast<int>(id));
+        is_crown.push_back(0);
+        is_twig.push_back(0);
+        din_node.push_back(0);
+        static_cast<void>(tip);
+        break;
+      }
     }
   }
 
