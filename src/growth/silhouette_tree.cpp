@@ -30,7 +30,7 @@ constexpr double kCrownOnlyAspect = 0.3;
 // Allometry for an added trunk (open-grown broadleaves: stem diameter about a tenth of the crown
 // width, Hemery et al. 2005, halved for a young tree): width and visible bole from the crown size.
 constexpr double kAddedTrunkWidth = 0.06;   // of the crown width
-constexpr double kAddedBoleHeight = 0.08;   // of the crown height, visible under the crown
+constexpr double kAddedBoleHeight = 0.05;   // of the crown height, visible under the crown
 constexpr double kAddedTrunkReach = 0.35;   // of the crown height: the trunk continues into the crown
 // The crown is a rounded solid: its half depth is this times the in-plane distance to its edge.
 constexpr double kCrownDepth = 0.8;
@@ -106,7 +106,7 @@ struct Grid {
   std::size_t at(int x, int y) const { return static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x); }
 };
 
-// Leaf cards (4 vertices, 6 indices each, in order) with a corner more than kCardSlackPx outside
+// Leaf cards (4 vertices, 6 indices each, in order) with a point more than kCardSlackPx outside
 // the silhouette in the front view are dropped: make_foliage's clip gives up after a few shrinks.
 constexpr double kCardSlackPx = 0.5;
 template <class Sd>
@@ -115,8 +115,13 @@ void drop_cards_outside(Mesh& m, const Sd& sd_px) {
   if (cards == 0 || m.indices.size() != 6 * cards) return;
   std::size_t w = 0;
   for (std::size_t c = 0; c < cards; ++c) {
+    // Corners, edge midpoints and centre: a card bridging two drawn lines has its corners on
+    // the lines and its middle over the gap.
     bool ok = true;
-    for (std::size_t k = 0; k < 4 && ok; ++k) ok = sd_px(m.positions[4 * c + k].cast<double>()) <= kCardSlackPx;
+    const auto corner = [&](std::size_t k) { return m.positions[4 * c + (k % 4)].cast<double>(); };
+    for (std::size_t k = 0; k < 4 && ok; ++k)
+      ok = sd_px(corner(k)) <= kCardSlackPx && sd_px(0.5 * (corner(k) + corner(k + 1))) <= kCardSlackPx;
+    ok = ok && sd_px(0.5 * (corner(0) + corner(2))) <= kCardSlackPx;
     if (!ok) continue;
     for (std::size_t k = 0; k < 4; ++k) {
       m.positions[4 * w + k] = m.positions[4 * c + k];
@@ -867,7 +872,8 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         const Eigen::Vector3d half = 0.5 * wid * across;
         bool inside = true;
         for (const Eigen::Vector3d& q : {Eigen::Vector3d(base - half), Eigen::Vector3d(base + half),
-                                         Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half)})
+                                         Eigen::Vector3d(tip + half), Eigen::Vector3d(tip - half), Eigen::Vector3d(tip),
+                                         Eigen::Vector3d(base), Eigen::Vector3d(mid + half), Eigen::Vector3d(mid - half)})
           inside = inside && front_sd(q) <= kCardSlackPx;
         if (!inside) continue;
         append_leaf_card(out.foliage, base, tip, half, normal, col);
