@@ -24,6 +24,9 @@ constexpr double kSpurMinPx = 3.0;
 constexpr double kTrunkBandLo = 0.02, kTrunkBandHi = 0.08;
 // The lean is read from the trunk's axis between the root and this height fraction.
 constexpr double kLeanBand = 0.15;
+// A fork this low (part of the height) into branches that rise a tenth of the height as wood
+// makes stems, not limbs.
+constexpr double kStemForkHeight = 0.25;
 // Crown only: no section of the lowest kCrownOnlyBand of the height is this tall for its width.
 constexpr double kCrownOnlyBand = 0.25;
 constexpr double kCrownOnlyAspect = 0.3;
@@ -49,10 +52,12 @@ constexpr double kMinRadiusPx = 0.3;
 // this many pixels are dropped.
 constexpr int kMinPiecePx = 4;
 constexpr int kCropMargin = 2;
-// Twigs are at most this many leaf lengths thick (about 1 cm for a 10 m tree's 0.35 m leaves).
+// A twig tip is at most this many leaf lengths thick (about 1 cm for a 10 m tree's 0.35 m leaves);
+// twigs carrying others thicken by the pipe model.
 constexpr double kTwigRadius = 0.03;
 // Twigs reach at most this many leaf lengths beyond the medial disk of the crown limb they grow on.
 constexpr double kMaxTwigLeaves = 2.5;
+constexpr int kTwigChecks = 8;  // points along a twig tested against the silhouette
 // Rim leaves: one every this many leaf lengths along the crown's outline, tilted out of the
 // front plane by at most this angle (radians), so the outline stays covered from the front.
 constexpr double kRimSpacing = 0.5;
@@ -276,9 +281,9 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   for (auto& d : dout) d = std::sqrt(d);
   const int bottom = by1 - oy;  // crop row of the lowest silhouette row
   const double hpx = hs;
-  // Metres from crop pixel coordinates (pixel centres at +0.5).
-  const auto to_x = [&](double cx) { return (cx + ox + 0.5 - frame.axis_px) * scale; };
-  const auto to_y = [&](double cy) { return (frame.root_row_px - (cy + oy) - 0.5) * scale; };
+  // Metres from continuous crop coordinates (pixel edges at integers, centres at +0.5).
+  const auto to_x = [&](double cx) { return (cx + ox - frame.axis_px) * scale; };
+  const auto to_y = [&](double cy) { return (frame.root_row_px - (cy + oy)) * scale; };
   const auto din_at = [&](int x, int y) { return static_cast<double>(din[g.at(x, y)]); };
 
   // Crown only: no part of the lowest quarter is a trunk, i.e. no section from the bottom up is
@@ -306,7 +311,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       const bool on = x < g.w && fg[g.at(x, bottom)];
       if (on && run_start < 0) run_start = x;
       if (!on && run_start >= 0) {
-        if (x - run_start > best) best = x - run_start, root_cx = 0.5 * (run_start + x) - 0.5;
+        if (x - run_start > best) best = x - run_start, root_cx = 0.5 * (run_start + x);
         run_start = -1;
       }
     }
@@ -319,26 +324,26 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     for (int y = 0; y < g.h; ++y)
       for (int x = 0; x < g.w; ++x)
         if (fg[g.at(x, y)]) sx += x, cnt += 1, x_lo = std::min(x_lo, x), x_hi = std::max(x_hi, x);
-    root_cx = sx / std::max(1.0, cnt);
+    root_cx = sx / std::max(1.0, cnt) + 0.5;
     crown_w_px = x_hi - x_lo + 1;
   }
 
   // The skeleton pixel nearest the foot (crown only: nearest the crown's centre at a third of
   // its height, where the added trunk ends) starts the trace.
-  const double start_y = crown_only ? bottom - kAddedTrunkReach * crown_h_px : bottom;
+  const double start_y = bottom + 0.5 - (crown_only ? kAddedTrunkReach * crown_h_px : 0.0);
   std::size_t start = n;
   {
     double best = kInf;
     for (int y = 0; y < g.h; ++y)
       for (int x = 0; x < g.w; ++x)
         if (skel[g.at(x, y)]) {
-          const double d = std::hypot(x - root_cx, y - start_y);
+          const double d = std::hypot(x + 0.5 - root_cx, y + 0.5 - start_y);
           if (d < best) best = d, start = g.at(x, y);
         }
   }
   if (start == n) {
     // No medial axis at all (a silhouette thinner than a pixel): use the foot itself.
-    start = g.at(static_cast<int>(std::lround(root_cx)), bottom);
+    start = g.at(std::clamp(static_cast<int>(root_cx), 0, g.w - 1), bottom);
     skel[start] = 1;
   }
 
@@ -350,14 +355,18 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     std::size_t head = order.size();
     parent[s] = par;
     order.push_back(s);
+    // Orthogonal neighbours first; a diagonal one that shares a skeleton 4-neighbour with this
+    // pixel is reached through it, so the thinning's staircases give chains, not junctions.
+    const auto on = [&](int x, int y) { return x >= 0 && y >= 0 && x < g.w && y < g.h && skel[g.at(x, y)] != 0; };
     while (head < order.size()) {
       const std::size_t i = order[head++];
       const int x = static_cast<int>(i % static_cast<std::size_t>(g.w)), y = static_cast<int>(i / static_cast<std::size_t>(g.w));
-      for (int k = 0; k < 8; ++k) {
+      for (int k : {0, 2, 4, 6, 1, 3, 5, 7}) {
         const int nx = x + kDx[k], ny = y + kDy[k];
-        if (nx < 0 || ny < 0 || nx >= g.w || ny >= g.h) continue;
+        if (!on(nx, ny)) continue;
+        if ((k % 2) == 1 && (on(nx, y) || on(x, ny))) continue;
         const std::size_t j = g.at(nx, ny);
-        if (skel[j] && parent[j] == -2) {
+        if (parent[j] == -2) {
           parent[j] = static_cast<int>(i);
           order.push_back(j);
         }
@@ -411,6 +420,9 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   std::vector<std::uint8_t> alive(n, 0);
   for (std::size_t i : order) alive[i] = 1;
   for (int pass = 0; pass < 2; ++pass) {
+    // Spurs are found on the graph as it is at the start of the pass and removed together, so
+    // removing one never turns the rest of a long branch into a spur within the pass.
+    std::vector<std::pair<std::vector<std::size_t>, std::size_t>> spurs;
     for (auto it = order.rbegin(); it != order.rend(); ++it) {
       const std::size_t tip = *it;
       if (!alive[tip] || nchild[tip] != 0) continue;
@@ -427,10 +439,13 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       if (parent[cur] < 0) continue;  // the chain reaches the start: the stem itself
       const std::size_t junction = static_cast<std::size_t>(parent[cur]);
       const int jx = static_cast<int>(junction % g.w), jy = static_cast<int>(junction / g.w);
-      if (len + 1.0 < kSpurRatio * din_at(jx, jy) + kSpurMinPx) {
-        for (std::size_t c : chain) alive[c] = 0;
-        --nchild[junction];
-      }
+      if (len + 1.0 < kSpurRatio * din_at(jx, jy) + kSpurMinPx) spurs.emplace_back(std::move(chain), junction);
+    }
+    // A junction keeps at least one child: its longest branch is not a spur of itself.
+    for (auto& [chain, junction] : spurs) {
+      if (nchild[junction] <= 1) continue;
+      for (std::size_t c : chain) alive[c] = 0;
+      --nchild[junction];
     }
   }
 
@@ -482,7 +497,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   }
   trunk_r_px = std::max(trunk_r_px, kMinRadiusPx);
   out.wood.trunk_width_px = 2 * trunk_r_px;
-  out.wood.root_px = root_cx + ox + 0.5;
+  out.wood.root_px = root_cx + ox;
 
   // Crown entry: wood tapers from the root outwards (the pipe model), so where the medial radius
   // grows to kBlobTrunkRatio times the thinnest wood met on the way up, the path has entered a
@@ -577,13 +592,14 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   }
   if (crown_only) {
     // The added trunk runs straight up into the crown to the start of its medial axis.
-    const int sx = static_cast<int>(start % g.w), sy = static_cast<int>(start / g.w);
-    const Eigen::Vector3d a = sk.node(root_node).position, b(to_x(sx + 0.5), to_y(sy + 0.5), 0.0);
+    // It ends a third of the way into the crown under its centre (a blob's medial axis can be a
+    // single pixel anywhere); that end is crown, so twigs can grow from it.
+    const Eigen::Vector3d a = sk.node(root_node).position, b(to_x(root_cx), to_y(start_y), 0.0);
     const int steps = std::max(2, static_cast<int>(std::ceil((b - a).norm() / (kMaxStepPx * scale))));
-    for (int k = 1; k < steps; ++k) {
+    for (int k = 1; k <= steps; ++k) {
       trace_anchor = sk.add_node(a + (b - a) * (static_cast<double>(k) / steps), trunk_r_px * scale, trace_anchor);
-      is_crown.push_back(0);
-      din_node.push_back(trunk_r_px);
+      is_crown.push_back(k == steps ? 1 : 0);
+      din_node.push_back(k == steps ? std::max(trunk_r_px, -sd_px(root_cx, start_y)) : trunk_r_px);
     }
   }
   // Walk the pixel tree depth first, emitting a node every step along chains, and at junctions
@@ -632,12 +648,12 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     }
   }
 
-  // Stems: chains leaving the main axis below the crown that are themselves wood.
+  // Stems: forks in the lowest kStemForkHeight whose branches rise as wood.
   {
     int stems = 1;
     for (std::size_t id = 0; id < sk.size(); ++id) {
       const auto& nd = sk.node(static_cast<int>(id));
-      if (nd.children.size() < 2 || is_crown[id] || nd.position.y() > 0.5 * hpx * scale) continue;
+      if (nd.children.size() < 2 || is_crown[id] || nd.position.y() > kStemForkHeight * hpx * scale) continue;
       int wood_kids = 0;
       for (int c : nd.children) {
         // A stem keeps going: the chain must rise a tenth of the height as wood.
@@ -673,7 +689,13 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     // Too far from any crown limb: an uncovered end of a line or spur, not foliage.
     if (best < 0 || bd < 1e-12) return -1;
     const double reach = std::max(0.0, din_node[static_cast<std::size_t>(best)]) * scale + kMaxTwigLeaves * leaf_len;
-    if (bd > reach * reach) return -1;
+    const Eigen::Vector3d off = target - sk.node(best).position;
+    if (off.x() * off.x() + off.y() * off.y() > reach * reach) return -1;  // in the front plane
+    // A twig runs inside the silhouette (seen from the front).
+    for (int k = 1; k < kTwigChecks; ++k) {
+      const Eigen::Vector3d q = sk.node(best).position + off * (static_cast<double>(k) / kTwigChecks);
+      if (sd_px(crop_x(q.x()), crop_y(q.y())) > kCardSlackPx) return -1;
+    }
     const Eigen::Vector3d a = sk.node(best).position;
     const double len = std::sqrt(bd);
     const int segs = std::clamp(static_cast<int>(std::ceil(len / leaf_len)), 1, 4);
@@ -683,9 +705,23 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       is_crown.push_back(1);
       is_twig.push_back(1);
       din_node.push_back(0);
+      crown_nodes.push_back(prev);  // later twigs may grow from this one (space colonisation)
     }
     ++out.twigs;
     return prev;
+  };
+  // Targets nearest the crown limbs first, so farther ones grow from the twigs before them.
+  const std::size_t limb_nodes = crown_nodes.size();
+  const auto limb_distance = [&](const Eigen::Vector3d& t) {
+    double best = kInf;
+    for (std::size_t k = 0; k < limb_nodes; ++k) {
+      const Eigen::Vector3d d = sk.node(crown_nodes[k]).position - t;
+      best = std::min(best, d.x() * d.x() + d.y() * d.y());
+    }
+    return best;
+  };
+  const auto by_limb_distance = [&](std::vector<std::pair<double, std::size_t>>& keys) {
+    std::stable_sort(keys.begin(), keys.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   };
   // Rim leaves: the crown's outline is where the silhouette is judged, so twigs also reach
   // points just inside it every kRimSpacing leaf lengths, and each carries a card laid along the
@@ -698,19 +734,25 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   const double card_w = leaf_len / std::max(1.0, foliage.leaf_aspect);
   if (out.wood.crown_pixels > 0) {
     const int gx = static_cast<int>(std::ceil(g.w / spacing_px)), gy = static_cast<int>(std::ceil(g.h / spacing_px));
+    std::vector<Eigen::Vector3d> targets;
     for (int j = 0; j < gy; ++j)
       for (int i = 0; i < gx; ++i) {
         const double cx = (i + rng.uniform()) * spacing_px, cy = (j + rng.uniform()) * spacing_px;
         const double u = rng.uniform(-1.0, 1.0);
         const int ix = static_cast<int>(cx), iy = static_cast<int>(cy);
         if (ix >= g.w || iy >= g.h || !blob[g.at(ix, iy)]) continue;
-        add_twig(Eigen::Vector3d(to_x(cx), to_y(cy), u * zcap_at(cx, cy, true)));
+        targets.emplace_back(to_x(cx), to_y(cy), u * zcap_at(cx, cy, true));
       }
+    std::vector<std::pair<double, std::size_t>> keys;
+    for (std::size_t k = 0; k < targets.size(); ++k) keys.emplace_back(limb_distance(targets[k]), k);
+    by_limb_distance(keys);
+    for (const auto& [key, k] : keys) add_twig(targets[k]);
     // Outline pixels of the crown region, one per cell of the rim spacing.
     const double rim_px = std::max(2.0, kRimSpacing * leaf_len / scale);
     const int rx = static_cast<int>(std::ceil(g.w / rim_px)), ry = static_cast<int>(std::ceil(g.h / rim_px));
     std::vector<std::uint8_t> cell_used(static_cast<std::size_t>(rx) * static_cast<std::size_t>(ry), 0);
     const double inset_px = 0.5 * card_w / scale;
+    std::vector<Eigen::Vector3d> rim_targets, rim_inward;
     for (int y = 1; y < g.h - 1; ++y)
       for (int x = 1; x < g.w - 1; ++x) {
         if (!blob[g.at(x, y)]) continue;
@@ -726,12 +768,18 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         gsd.normalize();
         const double bx = cx - gsd.x() * inset_px, by = cy - gsd.y() * inset_px;
         const double z = rng.uniform(-0.5, 0.5) * leaf_len;
-        const int tip = add_twig(Eigen::Vector3d(to_x(bx), to_y(by), z));
-        if (tip < 0) continue;
-        // Image y runs down, metres y up.
-        const Eigen::Vector3d inward(-gsd.x(), gsd.y(), 0.0);
-        rim.push_back({tip, Eigen::Vector3d(-inward.y(), inward.x(), 0.0), inward});
+        rim_targets.emplace_back(to_x(bx), to_y(by), z);
+        rim_inward.emplace_back(-gsd.x(), gsd.y(), 0.0);  // image y runs down, metres y up
       }
+    keys.clear();
+    for (std::size_t k = 0; k < rim_targets.size(); ++k) keys.emplace_back(limb_distance(rim_targets[k]), k);
+    by_limb_distance(keys);
+    for (const auto& [key, k] : keys) {
+      const int tip = add_twig(rim_targets[k]);
+      if (tip < 0) continue;
+      const Eigen::Vector3d& inward = rim_inward[k];
+      rim.push_back({tip, Eigen::Vector3d(-inward.y(), inward.x(), 0.0), inward});
+    }
   }
   is_twig.resize(sk.size(), 0);
   static_cast<void>(wood_nodes);
@@ -771,7 +819,8 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         anchor[u] = an;
         const double ra = sk.node(an).radius;
         double r = ra * std::pow(q[u] / q[static_cast<std::size_t>(an)], 1.0 / e);
-        r = is_twig[u] ? std::min(r, kTwigRadius * leaf_len) : std::min(r, (din_node[u] - kEdgeOffsetPx) * scale);
+        r = is_twig[u] ? std::min(r, kTwigRadius * leaf_len * std::pow(q[u], 1.0 / e))
+                       : std::min(r, (din_node[u] - kEdgeOffsetPx) * scale);
         nd.radius = std::max(min_r, std::min(r, pr));
       }
     }

@@ -107,7 +107,9 @@ Mask keep_grounded_component(const Mask& mask, int tolerance_px, std::vector<std
   // Grounded components are other trees and are never attached.
   std::vector<std::uint8_t> keep(static_cast<std::size_t>(n), 0);
   keep[static_cast<std::size_t>(best)] = 1;
-  for (bool grew = true; grew;) {
+  bool others = false;
+  for (int i = 1; i < n; ++i) others = others || (i != best && significant(i));
+  for (bool grew = others; grew;) {
     grew = false;
     int top = mask.height, bottom = -1;
     for (int i = 1; i < n; ++i)

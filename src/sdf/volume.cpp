@@ -162,8 +162,7 @@ void Volume::prepare(const std::string& where) {
     if (!std::isfinite(p.y0) || !std::isfinite(p.y1) || !std::isfinite(p.left) || !std::isfinite(p.right))
       throw InputError(where, at + "non-finite value");
     if (!(p.y1 > p.y0)) throw InputError(where, at + "y1 must be above y0");
-    if (p.left < 0 || p.right < 0 || !(p.left + p.right > 0))
-      throw InputError(where, at + "left and right must be >= 0 and not both 0");
+    if (!(p.left + p.right > 0)) throw InputError(where, at + "left + right (the width) must be > 0");
     if (i > 0 && p.y0 < primitives_[i - 1].y1 - 1e-9 * std::max(1.0, std::abs(p.y0)))
       throw InputError(where, at + "overlaps the primitive below (primitives go up in height)");
     Derived d;

@@ -107,14 +107,13 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
     }
   }
 
-  // Radii per row. Each row becomes one interval [axis - l, axis + r]. Outer: l, r reach the
-  // outermost mask pixels. Fit: the intervals maximise the front IoU sum(inter) / sum(union)
-  // over all rows, by Dinkelbach's iteration (1967): for the current ratio lambda, each side of
-  // each row independently maximises sum(w) over its pixels, w = 1 on the mask and -lambda off
-  // it (one prefix scan); lambda becomes the new ratio, until it stops rising. The axis pixel is
-  // split at the axis; its two parts always count.
+  // Radii per row. Each row becomes one interval [axis - l, axis + r]; the interval need not
+  // contain the axis (l or r < 0), so the rows follow a moving centre: a leaning or curved trunk,
+  // a stem beside the axis. Outer: the outermost mask pixels. Fit: the intervals maximise the front
+  // IoU sum(inter) / sum(union) over all rows, by Dinkelbach's iteration (1967): for the current
+  // ratio lambda, each row independently takes its contiguous run of maximum sum(w), w = 1 on the
+  // mask and -lambda off it (Kadane's scan); lambda becomes the new ratio, until it stops rising.
   const double ax = a.axis_x;
-  const int ap = std::clamp(static_cast<int>(std::floor(ax)), 0, W - 1);
   std::vector<int> left_x(static_cast<std::size_t>(H), 0), right_x(static_cast<std::size_t>(H), 0);  // chosen first / one-past-last pixel
   long long total = 0;
   for (int y = a.top; y <= a.bottom; ++y) total += cnt[static_cast<std::size_t>(y)];
@@ -130,8 +129,8 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
   for (int y = a.top; y <= a.bottom; ++y) {
     const std::size_t yi = static_cast<std::size_t>(y);
     if (cnt[yi] == 0) continue;  // an empty row: an empty interval
-    left_x[yi] = std::min(lo[yi], ap);
-    right_x[yi] = std::max(hi[yi] + 1, ap + 1);
+    left_x[yi] = lo[yi];
+    right_x[yi] = hi[yi] + 1;
   }
   double lambda = ratio();
   if (edges == EdgeRule::Fit) {
@@ -140,20 +139,13 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
       for (int y = a.top; y <= a.bottom; ++y) {
         const std::size_t yi = static_cast<std::size_t>(y);
         if (cnt[yi] == 0) continue;
-        double s = 0, best = 0;
-        int arg = ap;
-        for (int x = ap - 1; x >= std::min(lo[yi], ap); --x) {
+        double s = 0, best = -1e300;
+        int start = lo[yi];
+        for (int x = lo[yi]; x <= hi[yi]; ++x) {
+          if (s <= 0) s = 0, start = x;
           s += mask.at(x, y) ? 1.0 : -lambda;
-          if (s > best) best = s, arg = x;
+          if (s > best) best = s, nl[yi] = start, nr[yi] = x + 1;
         }
-        nl[yi] = arg;
-        s = 0, best = 0;
-        arg = ap + 1;
-        for (int x = ap + 1; x <= hi[yi]; ++x) {
-          s += mask.at(x, y) ? 1.0 : -lambda;
-          if (s > best) best = s, arg = x + 1;
-        }
-        nr[yi] = arg;
       }
       std::swap(nl, left_x);
       std::swap(nr, right_x);
@@ -169,8 +161,8 @@ SilhouetteAnalysis analyse_silhouette(const Mask& mask, const std::string& sourc
   for (int y = a.top; y <= a.bottom; ++y) {
     const std::size_t yi = static_cast<std::size_t>(y);
     const bool empty_row = cnt[yi] == 0;
-    a.left_px.push_back(empty_row ? 0.0 : std::max(0.0, ax - left_x[yi]));
-    a.right_px.push_back(empty_row ? 0.0 : std::max(0.0, right_x[yi] - ax));
+    a.left_px.push_back(empty_row ? 0.0 : ax - left_x[yi]);
+    a.right_px.push_back(empty_row ? 0.0 : right_x[yi] - ax);
   }
   if (a.top == 0) a.cut_sides.push_back("top");
   if (a.bottom == H - 1) a.cut_sides.push_back("bottom");
@@ -208,13 +200,17 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
     if (options.step_px > 0) {
       n = std::max(1, static_cast<int>(std::lround(options.step_px)));
     } else {
-      n = std::max(1, static_cast<int>(std::floor(std::min(L(y), R(y)))));
+      // The smaller radius; a row beside the axis (l or r < 0): its half width.
+      const double nearest = std::min(L(y), R(y));
+      n = std::max(1, static_cast<int>(std::floor(nearest > 0 ? nearest : 0.5 * (L(y) + R(y)))));
     }
     const int y_end_max = std::max(a.top, y - n + 1);
     int y_end = y;
     if (options.step_px <= 0) {
       // Radius mode: the step also ends where an edge has moved by more than the tolerance.
-      const double tl = std::max(1.0, options.edge_tolerance * L(y)), tr = std::max(1.0, options.edge_tolerance * R(y));
+      const double half = 0.5 * (L(y) + R(y));
+      const double tl = std::max(1.0, options.edge_tolerance * std::max(L(y), half)),
+                   tr = std::max(1.0, options.edge_tolerance * std::max(R(y), half));
       while (y_end - 1 >= y_end_max && std::abs(L(y_end - 1) - L(y)) <= tl && std::abs(R(y_end - 1) - R(y)) <= tr) --y_end;
     } else {
       y_end = y_end_max;

@@ -148,6 +148,54 @@ TEST(Mask, TwoBlobsKeepTheGroundedOneAndWarn) {
   EXPECT_TRUE(r.mask.at(100, 100));
 }
 
+TEST(Mask, CrownDrawnApartFromItsStemIsKept) {
+  // A crown floating 6 px over its trunk (a drawing's gap) belongs to the tree; the far blob of
+  // TwoBlobsKeepTheGroundedOneAndWarn does not.
+  cv::Mat m(240, 200, CV_8U, cv::Scalar(0));
+  m(cv::Rect(95, 120, 10, 110)).setTo(255);
+  cv::circle(m, cv::Point(100, 64), 50, cv::Scalar(255), -1);
+  const auto dir = test::temp_dir();
+  const std::string path = write_png_file(dir, "floating_crown.png", m);
+  const MaskResult r = extract_mask(path);
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+  EXPECT_TRUE(r.mask.at(100, 64));
+  EXPECT_TRUE(r.mask.at(100, 200));
+}
+
+TEST(Mask, OnePixelLinesAndPinholesOfDrawnMasks) {
+  // A leafless drawing with one-pixel twigs keeps every twig; a one-pixel hole is filled, a
+  // drawn gap in the crown is kept.
+  cv::Mat m(300, 300, CV_8U, cv::Scalar(0));
+  cv::line(m, cv::Point(150, 299), cv::Point(150, 150), cv::Scalar(255), 9);
+  cv::line(m, cv::Point(150, 150), cv::Point(60, 40), cv::Scalar(255), 1);
+  cv::line(m, cv::Point(150, 150), cv::Point(240, 40), cv::Scalar(255), 1);
+  m.at<std::uint8_t>(250, 150) = 0;  // a pinhole in the trunk
+  const auto dir = test::temp_dir();
+  const std::string path = write_png_file(dir, "twigs.png", m);
+  const MaskResult r = extract_mask(path);
+  EXPECT_EQ(r.mode, "mask");
+  EXPECT_TRUE(r.mask.at(150, 250));
+  for (int y = 45; y < 140; y += 10) {
+    int row = 0;
+    for (int x = 0; x < 300; ++x) row += r.mask.at(x, y) ? 1 : 0;
+    EXPECT_GE(row, 2) << "row " << y;  // both twigs
+  }
+}
+
+TEST(Mask, AntiAliasedRgbMaskIsAMask) {
+  cv::Mat g = drawn_tree();
+  cv::GaussianBlur(g, g, cv::Size(5, 5), 1.5);
+  cv::Mat rgb;
+  cv::cvtColor(g, rgb, cv::COLOR_GRAY2BGR);
+  const auto dir = test::temp_dir();
+  const std::string path = write_png_file(dir, "soft_rgb.png", rgb);
+  const MaskResult r = extract_mask(path);
+  EXPECT_EQ(r.mode, "mask");
+  EXPECT_TRUE(r.mask.at(100, 100));
+  EXPECT_TRUE(r.mask.at(100, 180));  // the trunk
+  EXPECT_FALSE(r.mask.at(20, 100));
+}
+
 TEST(Mask, BadMasksGiveClearErrors) {
   const auto dir = test::temp_dir();
   const auto expect_error = [&](const std::string& name, const cv::Mat& m, const std::string& text) {

@@ -36,7 +36,8 @@ std::string to_string(PrimitiveKind kind);
 
 struct VolumePrimitive {
   double y0 = 0, y1 = 0;       // metres, y0 < y1
-  double left = 0, right = 0;  // metres from the axis, >= 0, left + right > 0
+  double left = 0, right = 0;  // metres from the axis to the row's edges (towards -X / +X), left + right > 0;
+                               // one may be < 0: a row beside the axis (a leaning trunk, a stem)
 };
 
 // Where the volume came from (informative; kept in VOLUME.json).
