@@ -341,6 +341,15 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
           if (d < best) best = d, start = g.at(x, y);
         }
   }
+  if (start != n && !crown_only) {
+    // The root sits under the medial axis's foot, within the lowest row's run, so the trunk
+    // rises straight from it.
+    const double sx = static_cast<double>(start % g.w) + 0.5;
+    double lo = root_cx, hi = root_cx;
+    for (int x = static_cast<int>(root_cx); x >= 0 && fg[g.at(x, bottom)]; --x) lo = x + 0.5;
+    for (int x = static_cast<int>(root_cx); x < g.w && fg[g.at(x, bottom)]; ++x) hi = x + 0.5;
+    root_cx = std::clamp(sx, lo, hi);
+  }
   if (start == n) {
     // No medial axis at all (a silhouette thinner than a pixel): use the foot itself.
     start = g.at(std::clamp(static_cast<int>(root_cx), 0, g.w - 1), bottom);
@@ -439,7 +448,11 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       if (parent[cur] < 0) continue;  // the chain reaches the start: the stem itself
       const std::size_t junction = static_cast<std::size_t>(parent[cur]);
       const int jx = static_cast<int>(junction % g.w), jy = static_cast<int>(junction / g.w);
-      if (len + 1.0 < kSpurRatio * din_at(jx, jy) + kSpurMinPx) spurs.emplace_back(std::move(chain), junction);
+      // Prongs of the medial axis into the corners of the trunk's foot point down near the
+      // ground: also spurs.
+      const int ty = static_cast<int>(tip / g.w);
+      const bool foot_prong = ty > jy && bottom - ty < kTrunkBandHi * hpx;
+      if (foot_prong || len + 1.0 < kSpurRatio * din_at(jx, jy) + kSpurMinPx) spurs.emplace_back(std::move(chain), junction);
     }
     // A junction keeps at least one child: its longest branch is not a spur of itself.
     for (auto& [chain, junction] : spurs) {
@@ -679,18 +692,26 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     for (std::size_t id = 0; id < sk.size(); ++id) crown_nodes.push_back(static_cast<int>(id));
   const std::size_t wood_nodes = sk.size();
   std::vector<std::uint8_t> is_twig(sk.size(), 0);
+  std::size_t limb_count = crown_nodes.size();
   const auto add_twig = [&](const Eigen::Vector3d& target) {
     int best = -1;
     double bd = kInf;
-    for (int id : crown_nodes) {
-      const double d = (sk.node(id).position - target).squaredNorm();
-      if (d < bd) bd = d, best = id;
+    // From the nearest limb; from an earlier twig only where no limb reaches (a blob whose medial
+    // axis is a point).
+    for (int pass = 0; pass < 2 && best < 0; ++pass) {
+      const std::size_t b = pass == 0 ? 0 : limb_count, e = pass == 0 ? limb_count : crown_nodes.size();
+      for (std::size_t k = b; k < e; ++k) {
+        const int id = crown_nodes[k];
+        const Eigen::Vector3d off = target - sk.node(id).position;
+        const double reach = std::max(0.0, din_node[static_cast<std::size_t>(id)]) * scale + kMaxTwigLeaves * leaf_len;
+        if (off.x() * off.x() + off.y() * off.y() > reach * reach) continue;  // in the front plane
+        const double d = off.squaredNorm();
+        if (d < bd) bd = d, best = id;
+      }
     }
     // Too far from any crown limb: an uncovered end of a line or spur, not foliage.
     if (best < 0 || bd < 1e-12) return -1;
-    const double reach = std::max(0.0, din_node[static_cast<std::size_t>(best)]) * scale + kMaxTwigLeaves * leaf_len;
     const Eigen::Vector3d off = target - sk.node(best).position;
-    if (off.x() * off.x() + off.y() * off.y() > reach * reach) return -1;  // in the front plane
     // A twig runs inside the silhouette (seen from the front).
     for (int k = 1; k < kTwigChecks; ++k) {
       const Eigen::Vector3d q = sk.node(best).position + off * (static_cast<double>(k) / kTwigChecks);
@@ -711,7 +732,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     return prev;
   };
   // Targets nearest the crown limbs first, so farther ones grow from the twigs before them.
-  const std::size_t limb_nodes = crown_nodes.size();
+  const std::size_t limb_nodes = limb_count;
   const auto limb_distance = [&](const Eigen::Vector3d& t) {
     double best = kInf;
     for (std::size_t k = 0; k < limb_nodes; ++k) {
@@ -863,7 +884,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         int prev = best;
         for (int k = 1; k <= segs; ++k) {
           const Eigen::Vector3d q = a + (target - a) * (static_cast<double>(k) / segs);
-          prev = sk.add_node(q, std::max(kMinRadiusPx * scale, std::min(sk.node(prev).radius, -sd_px(crop_x(q.x()), crop_y(q.y())) * scale)), prev);
+          prev = sk.add_node(q, kMinRadiusPx * scale, prev);  // thin: its rings must not reach above the top
           is_crown.push_back(0);
           is_twig.push_back(1);
           din_node.push_back(0);
