@@ -164,7 +164,9 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
     ctx.report.set("skeleton/max_order", tree.skeleton.max_order());
     ctx.report.set("crown/covered_fraction_of_volume", tree.fill.covered_fraction);
     ctx.report.set("crown/iou_volume", tree.fill.iou);
-    if (mask && volume.scale_m_per_px > 0) {
+    // Only for --report: rasterising the finished tree at the mask's resolution is a third of a
+    // second on a 1024^2 photo, as much as the growth itself.
+    if (mask && volume.scale_m_per_px > 0 && !ctx.global.report_path.empty()) {
       // The finished tree's front orthographic silhouette against the input silhouette.
       const std::vector<std::uint8_t> tree_px = rasterize_front_silhouette(meshes.front(), mask_view_box(volume, *mask),
                                                                            mask->width, mask->height);
