@@ -13,6 +13,7 @@
 #include <set>
 #include <vector>
 
+#include <malloc.h>
 #include <unistd.h>
 
 #include "command.h"
@@ -75,6 +76,13 @@ int exec_full(char** argv) {
 int main(int argc, char** argv) {
   using namespace treerecon;
   using namespace treerecon::cli;
+  // A command is one short batch run: keep freed memory for reuse instead of returning every
+  // large block to the kernel (glibc mmaps blocks >= 128 KiB and unmaps them on free), because
+  // each fresh page costs a fault. `image` on a 1024^2 photo: 0.57 -> 0.44 s system time,
+  // 1.9 -> 1.7 s CPU. Peak memory is unchanged (the blocks are reused, not added).
+  constexpr int kKeepFreedBytes = 1 << 30;
+  mallopt(M_MMAP_THRESHOLD, kKeepFreedBytes);
+  mallopt(M_TRIM_THRESHOLD, kKeepFreedBytes);
   CLI::App app{"treerecon: 3D tree models from photos and point clouds"};
   app.set_version_flag("--version", std::string("treerecon ") + TREERECON_VERSION);
   app.require_subcommand(1);

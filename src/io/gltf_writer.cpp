@@ -200,6 +200,17 @@ void write_glb_span(const std::string& path, std::span<const Mesh> meshes) {
   model.asset.version = "2.0";
   model.asset.generator = "treerecon " TREERECON_VERSION;
   GlbBuilder builder(model);
+  {
+    // One allocation for the BIN chunk: growing it view by view copies (and page-faults) a
+    // 35 MB tree several times over.
+    std::size_t bytes = 0;
+    for (const Mesh& m : meshes) {
+      bytes += m.vertex_count() * (12 + (m.normals.empty() ? 0 : 12) + (m.uvs.empty() ? 0 : 8) + (m.colors.empty() ? 0 : 4));
+      bytes += m.indices.size() * 4 + 64;
+      for (const Material& mat : m.materials) bytes += mat.base_color_png.size() + 4;
+    }
+    model.buffers[0].data.reserve(bytes);
+  }
 
   tinygltf::Node root;
   root.name = std::filesystem::path(path).stem().string();
