@@ -85,6 +85,8 @@ const bool registered = register_command(
           }
         });
         std::printf("treerecon view: %s (%zu files; Ctrl+C to stop)\n", server.url().c_str(), server.files().size());
+        if (!server.mask_photo().empty())
+          std::printf("treerecon view: the mask tool opens with %s\n", server.mask_photo().c_str());
         std::fflush(stdout);
         if (a->open) open_browser(server.url());
         server.run();

@@ -22,6 +22,7 @@
 #include "treerecon/core/file.h"
 #include "treerecon/core/random.h"
 #include "treerecon/eval/surface_distance.h"
+#include "treerecon/image/grabcut.h"
 #include "treerecon/image/mask.h"
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/point_cloud_io.h"
@@ -241,6 +242,13 @@ struct ViewServer::Impl {
   std::map<std::string, std::string> converted_meshes;  // name -> .glb in cache_dir
   std::map<std::string, std::shared_ptr<std::vector<float>>> errors;  // "cloud|mesh"
 
+  // The mask tool: decoded photos (a few, by name), one mask computation at a time (GrabCut
+  // holds the photo, its working copy and several masks: bounded memory on a small machine).
+  std::map<std::string, std::shared_ptr<const RgbImage>> photos;
+  std::mutex mask_mutex;
+  std::atomic<int> next_temp{0};
+  std::string mask_photo;  // the first photo given on the command line: the page opens the mask tool with it
+
   std::mutex job_mutex;
   std::map<int, Job> jobs;
   int next_job = 1;
@@ -370,6 +378,12 @@ struct ViewServer::Impl {
     return errors.emplace(key, out).first->second;
   }
 
+  // A photo for the mask tool, decoded once (a few are cached by name).
+  std::shared_ptr<const RgbImage> photo(const std::string& name);
+  // The mask sent as body[key] (base64 PNG), the photo's size; empty when absent or null.
+  Mask request_mask(const nlohmann::json& body, const char* key, const RgbImage& photo);
+  void mask_routes(const std::function<httplib::Server::Handler(httplib::Server::Handler)>& wrap);
+
   nlohmann::json file_list() const {
     nlohmann::json arr = nlohmann::json::array();
     std::lock_guard lock(files_mutex);
@@ -491,6 +505,353 @@ void send_file(httplib::Response& res, const std::string& path, const std::strin
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The mask tool (docs/view.md, "Mask tool").
+
+namespace {
+
+// Photos above this many pixels are refused: the tool holds the photo (3 bytes a pixel), several
+// masks and their PNGs at full size.
+constexpr std::size_t kMaxMaskToolPixels = 50'000'000;
+constexpr std::size_t kPhotoCacheSize = 4;
+// Strokes: at most this many points in one request, brush radius in pixels within these limits,
+// and at most this many pixel tests when drawing them (about half a second).
+constexpr std::size_t kMaxStrokePoints = 50'000;
+constexpr double kMinBrushRadius = 0.5, kMaxBrushRadius = 1000;
+constexpr double kMaxStrokeWork = 5e8;
+constexpr double kMaxCoordinate = 1e6;  // px: box and stroke coordinates beyond this are malformed
+
+constexpr char kBase64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+
+std::string base64_encode(const std::vector<std::uint8_t>& in) {
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const std::uint32_t a = in[i], b = i + 1 < in.size() ? in[i + 1] : 0, c = i + 2 < in.size() ? in[i + 2] : 0;
+    const std::uint32_t v = (a << 16) | (b << 8) | c;
+    out += kBase64[(v >> 18) & 63];
+    out += kBase64[(v >> 12) & 63];
+    out += i + 1 < in.size() ? kBase64[(v >> 6) & 63] : '=';
+    out += i + 2 < in.size() ? kBase64[v & 63] : '=';
+  }
+  return out;
+}
+
+// Accepts plain base64 or a data URL ("data:image/png;base64,..."); whitespace is skipped.
+std::vector<std::uint8_t> base64_decode(std::string_view text, const std::string& what) {
+  if (text.rfind("data:", 0) == 0) {
+    const auto comma = text.find(',');
+    if (comma == std::string_view::npos) throw HttpError{400, what + " is a data URL without data"};
+    text.remove_prefix(comma + 1);
+  }
+  std::vector<std::uint8_t> out;
+  out.reserve(text.size() / 4 * 3);
+  std::uint32_t acc = 0;
+  int bits = 0;
+  bool padding = false;
+  for (const char ch : text) {
+    if (ch == ' ' || ch == '\n' || ch == '\r' || ch == '\t') continue;
+    if (ch == '=') {
+      padding = true;
+      continue;
+    }
+    const char* at = std::strchr(kBase64, ch);
+    if (padding || ch == '\0' || !at) throw HttpError{400, what + " is not base64"};
+    acc = (acc << 6) | static_cast<std::uint32_t>(at - kBase64);
+    bits += 6;
+    if (bits >= 8) {
+      bits -= 8;
+      out.push_back(static_cast<std::uint8_t>((acc >> bits) & 0xff));
+    }
+  }
+  return out;
+}
+
+std::uint32_t big_endian(const std::uint8_t* p, int bytes) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | p[i];
+  return v;
+}
+
+bool is_png(const std::vector<std::uint8_t>& b) {
+  static const std::uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  return b.size() >= 24 && std::memcmp(b.data(), sig, 8) == 0 && std::memcmp(b.data() + 12, "IHDR", 4) == 0;
+}
+
+// Width and height from a PNG's IHDR or a JPEG's frame header, read before decoding so a small
+// file that decodes to gigabytes is refused; nullopt when the header is not found.
+std::optional<std::pair<std::uint32_t, std::uint32_t>> image_size(const std::vector<std::uint8_t>& b) {
+  if (is_png(b)) return std::pair{big_endian(b.data() + 16, 4), big_endian(b.data() + 20, 4)};
+  if (b.size() < 4 || b[0] != 0xff || b[1] != 0xd8) return std::nullopt;
+  for (std::size_t i = 2; i + 9 < b.size();) {
+    if (b[i] != 0xff) return std::nullopt;
+    const std::uint8_t marker = b[i + 1];
+    if (marker == 0xff) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (marker == 0xd8 || marker == 0x01 || (marker >= 0xd0 && marker <= 0xd7)) {  // no length
+      i += 2;
+      continue;
+    }
+    const std::uint32_t length = big_endian(b.data() + i + 2, 2);
+    const bool frame = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+    if (frame) return std::pair{big_endian(b.data() + i + 7, 2), big_endian(b.data() + i + 5, 2)};
+    if (length < 2) return std::nullopt;
+    i += 2 + length;
+  }
+  return std::nullopt;
+}
+
+// Refuses an image too large for the mask tool, from its header.
+void check_mask_tool_size(const std::string& name, const std::vector<std::uint8_t>& bytes) {
+  const auto size = image_size(bytes);
+  if (size && static_cast<std::size_t>(size->first) * size->second > kMaxMaskToolPixels)
+    throw HttpError{413, name + " is " + std::to_string(size->first) + " x " + std::to_string(size->second) +
+                             " pixels; the mask tool's limit is " + std::to_string(kMaxMaskToolPixels / 1'000'000) +
+                             " megapixels (scale it down first)"};
+}
+
+nlohmann::json parse_object(const httplib::Request& req) {
+  nlohmann::json body = parse_body(req);
+  if (!body.is_object()) throw HttpError{400, "expected a JSON object"};
+  return body;
+}
+
+double finite_number(const nlohmann::json& v, const std::string& what) {
+  if (!v.is_number()) throw HttpError{400, what + " must be a number"};
+  const double d = v.get<double>();
+  if (!std::isfinite(d) || std::abs(d) > kMaxCoordinate) throw HttpError{400, what + " is out of range"};
+  return d;
+}
+
+PixelBox request_box(const nlohmann::json& body) {
+  const auto& b = need(body, "box");
+  if (!b.is_array() || b.size() != 4) throw HttpError{400, "\"box\" must be [x0, y0, x1, y1] in photo pixels"};
+  double v[4];
+  for (int i = 0; i < 4; ++i) v[i] = finite_number(b[i], "\"box\"[" + std::to_string(i) + "]");
+  return PixelBox{static_cast<int>(std::floor(std::min(v[0], v[2]))), static_cast<int>(std::floor(std::min(v[1], v[3]))),
+                  static_cast<int>(std::ceil(std::max(v[0], v[2]))), static_cast<int>(std::ceil(std::max(v[1], v[3])))};
+}
+
+// Stroke labels at the photo's size: 0 untouched, 1 add, 2 remove. Strokes are
+// [{"mode": "add"|"remove", "radius": px, "points": [[x, y], ...]}] in photo pixels (pixel (i, j)
+// covers [i, i+1) x [j, j+1)); a pixel is painted when its centre is within the radius of the
+// polyline; later strokes paint over earlier ones.
+std::vector<std::uint8_t> stroke_labels(const nlohmann::json& body, int width, int height) {
+  std::vector<std::uint8_t> labels;
+  if (!body.contains("strokes") || body["strokes"].is_null()) return labels;
+  const auto& strokes = body["strokes"];
+  if (!strokes.is_array()) throw HttpError{400, "\"strokes\" must be an array of {\"mode\", \"radius\", \"points\"}"};
+  struct Stroke {
+    std::uint8_t label;
+    double radius;
+    std::vector<std::pair<double, double>> points;
+  };
+  std::vector<Stroke> parsed;
+  std::size_t total_points = 0;
+  double work = 0;
+  for (std::size_t k = 0; k < strokes.size(); ++k) {
+    const auto& s = strokes[k];
+    const std::string what = "stroke " + std::to_string(k);
+    if (!s.is_object()) throw HttpError{400, what + " must be an object"};
+    const std::string mode = need_string(s, "mode");
+    if (mode != "add" && mode != "remove") throw HttpError{400, what + ": \"mode\" must be add or remove"};
+    Stroke st{static_cast<std::uint8_t>(mode == "add" ? 1 : 2), finite_number(need(s, "radius"), what + " radius"), {}};
+    if (st.radius < kMinBrushRadius || st.radius > kMaxBrushRadius)
+      throw HttpError{400, what + ": \"radius\" must be in [0.5, 1000] pixels"};
+    const auto& pts = need(s, "points");
+    if (!pts.is_array() || pts.empty()) throw HttpError{400, what + ": \"points\" must be a non-empty array of [x, y]"};
+    total_points += pts.size();
+    if (total_points > kMaxStrokePoints)
+      throw HttpError{413, "more than " + std::to_string(kMaxStrokePoints) + " stroke points in one request"};
+    for (const auto& p : pts) {
+      if (!p.is_array() || p.size() != 2) throw HttpError{400, what + ": each point must be [x, y]"};
+      st.points.emplace_back(finite_number(p[0], what + " x"), finite_number(p[1], what + " y"));
+    }
+    for (std::size_t i = 0; i < st.points.size(); ++i) {
+      const auto& a = st.points[i];
+      const auto& b = st.points[i + 1 < st.points.size() ? i + 1 : i];
+      const double w = std::min<double>(width, std::abs(a.first - b.first) + 2 * st.radius + 2);
+      const double h = std::min<double>(height, std::abs(a.second - b.second) + 2 * st.radius + 2);
+      work += w * h;
+    }
+    parsed.push_back(std::move(st));
+  }
+  if (work > kMaxStrokeWork) throw HttpError{413, "the strokes are too large to draw in one request (split them)"};
+  labels.assign(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0);
+  for (const auto& st : parsed) {
+    const double r2 = st.radius * st.radius;
+    for (std::size_t i = 0; i < st.points.size(); ++i) {
+      const auto [ax, ay] = st.points[i];
+      const auto [bx, by] = st.points[i + 1 < st.points.size() ? i + 1 : i];
+      const int x0 = std::max(0, static_cast<int>(std::floor(std::min(ax, bx) - st.radius)));
+      const int x1 = std::min(width - 1, static_cast<int>(std::ceil(std::max(ax, bx) + st.radius)));
+      const int y0 = std::max(0, static_cast<int>(std::floor(std::min(ay, by) - st.radius)));
+      const int y1 = std::min(height - 1, static_cast<int>(std::ceil(std::max(ay, by) + st.radius)));
+      const double dx = bx - ax, dy = by - ay, len2 = dx * dx + dy * dy;
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+          const double px = x + 0.5 - ax, py = y + 0.5 - ay;
+          const double t = len2 > 0 ? std::clamp((px * dx + py * dy) / len2, 0.0, 1.0) : 0.0;
+          const double ex = px - t * dx, ey = py - t * dy;
+          if (ex * ex + ey * ey <= r2) labels[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + x] = st.label;
+        }
+    }
+  }
+  return labels;
+}
+
+nlohmann::json mask_answer(const Mask& m, double seconds, const std::vector<std::string>& warnings) {
+  return {{"mask", base64_encode(encode_png(m))}, {"width", m.width},     {"height", m.height},
+          {"pixels", m.count()},                  {"seconds", seconds}, {"warnings", warnings}};
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+std::shared_ptr<const RgbImage> ViewServer::Impl::photo(const std::string& name) {
+  const ViewFile f = lookup(name, ViewFileKind::Image);
+  {
+    std::lock_guard lock(cache_mutex);
+    auto it = photos.find(name);
+    if (it != photos.end()) return it->second;
+  }
+  check_mask_tool_size(name, read_file_bytes(f.path));
+  auto img = std::make_shared<const RgbImage>(load_image(f.path).rgb);
+  if (img->empty()) throw InputError(name, "the photo is empty");
+  std::lock_guard lock(cache_mutex);
+  if (photos.size() >= kPhotoCacheSize) photos.clear();
+  return photos.emplace(name, img).first->second;
+}
+
+Mask ViewServer::Impl::request_mask(const nlohmann::json& body, const char* key, const RgbImage& img) {
+  if (!body.contains(key) || body[key].is_null()) return Mask();
+  if (!body[key].is_string()) throw HttpError{400, std::string("\"") + key + "\" must be a base64 PNG"};
+  const std::string what = std::string("\"") + key + "\"";
+  const std::vector<std::uint8_t> bytes = base64_decode(body[key].get_ref<const std::string&>(), what);
+  if (!is_png(bytes)) throw InputError("mask", "the mask is not a PNG");
+  const auto size = image_size(bytes);
+  if (static_cast<int>(size->first) != img.width || static_cast<int>(size->second) != img.height)
+    throw InputError("mask", "the mask is " + std::to_string(size->first) + " x " + std::to_string(size->second) +
+                                 ", the photo " + std::to_string(img.width) + " x " + std::to_string(img.height));
+  // load_image reads files: decode through a temporary file in the cache folder.
+  const fs::path tmp = cache_dir / ("mask-" + std::to_string(next_temp++) + ".png");
+  LoadedImage li;
+  try {
+    write_file_atomically(tmp.string(), [&](std::ostream& o) {
+      o.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    });
+    li = load_image(tmp.string());
+  } catch (const InputError& e) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw InputError("mask", e.detail());
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  std::error_code ec;
+  fs::remove(tmp, ec);
+  Mask m(img.width, img.height);
+  const auto& px = li.rgb.pixels;
+  for (std::size_t i = 0; i < m.pixels.size(); ++i) {
+    const int grey = px[3 * i] + px[3 * i + 1] + px[3 * i + 2];
+    const bool opaque = !li.has_transparency || li.alpha.pixels[i] != 0;
+    m.pixels[i] = grey >= 3 * 128 && opaque ? 255 : 0;
+  }
+  return m;
+}
+
+void ViewServer::Impl::mask_routes(const std::function<httplib::Server::Handler(httplib::Server::Handler)>& wrap) {
+  using httplib::Request;
+  using httplib::Response;
+  // Every answer: {"mask": base64 PNG (255 tree, 0 background) at the photo's size, "width",
+  // "height", "pixels" (tree pixels), "seconds", "warnings"}. The work is short (GrabCut on a
+  // 640 px copy): it runs in the request, one at a time.
+  http.Post("/api/mask/auto", wrap([this](const Request& req, Response& res) {
+              const nlohmann::json body = parse_object(req);
+              const std::string name = need_string(body, "photo");
+              const ViewFile f = lookup(name, ViewFileKind::Image);
+              photo(name);  // the size check, and the cache for the box and refine requests
+              std::lock_guard lock(mask_mutex);
+              const auto t0 = std::chrono::steady_clock::now();
+              MaskResult r = extract_mask(f.path, MaskOptions{}, nullptr);
+              nlohmann::json j = mask_answer(r.mask, seconds_since(t0), r.warnings);
+              j["mode"] = r.mode;
+              send_json(res, j);
+            }));
+  http.Post("/api/mask/box", wrap([this](const Request& req, Response& res) {
+              const nlohmann::json body = parse_object(req);
+              const std::string name = need_string(body, "photo");
+              const auto img = photo(name);
+              const PixelBox box = request_box(body);
+              GrabCutOptions o;
+              o.iterations = static_cast<int>(opt_number(body, "iterations", o.iterations, 1, 10));
+              std::lock_guard lock(mask_mutex);
+              const auto t0 = std::chrono::steady_clock::now();
+              const Mask m = mask_from_box(*img, box, name, o);
+              std::vector<std::string> warnings;
+              if (m.count() == 0) warnings.push_back("GrabCut found no tree in the box; draw it closer around the tree");
+              send_json(res, mask_answer(m, seconds_since(t0), warnings));
+            }));
+  http.Post("/api/mask/refine", wrap([this](const Request& req, Response& res) {
+              const nlohmann::json body = parse_object(req);
+              const std::string name = need_string(body, "photo");
+              const auto img = photo(name);
+              const std::string method = body.contains("method") ? need_string(body, "method") : "grabcut";
+              if (method != "grabcut" && method != "paint") throw HttpError{400, "\"method\" must be grabcut or paint"};
+              GrabCutOptions o;
+              o.iterations = static_cast<int>(opt_number(body, "iterations", o.iterations, 1, 10));
+              const Mask current = request_mask(body, "mask", *img);
+              const std::vector<std::uint8_t> labels = stroke_labels(body, img->width, img->height);
+              std::lock_guard lock(mask_mutex);
+              const auto t0 = std::chrono::steady_clock::now();
+              Mask out;
+              if (method == "paint") {
+                out = current.empty() ? Mask(img->width, img->height) : current;
+                for (std::size_t i = 0; i < labels.size(); ++i)
+                  if (labels[i]) out.pixels[i] = labels[i] == 1 ? 255 : 0;
+              } else {
+                Mask add, remove;
+                if (!labels.empty()) {
+                  add = Mask(img->width, img->height);
+                  remove = Mask(img->width, img->height);
+                  for (std::size_t i = 0; i < labels.size(); ++i) {
+                    add.pixels[i] = labels[i] == 1 ? 255 : 0;
+                    remove.pixels[i] = labels[i] == 2 ? 255 : 0;
+                  }
+                }
+                out = refine_mask(*img, current, add, remove, name, o);
+              }
+              std::vector<std::string> warnings;
+              if (out.count() == 0) warnings.push_back("the mask is empty");
+              send_json(res, mask_answer(out, seconds_since(t0), warnings));
+            }));
+  http.Post("/api/mask/save", wrap([this](const Request& req, Response& res) {
+              const nlohmann::json body = parse_object(req);
+              const std::string name = need_string(body, "photo");
+              const auto img = photo(name);
+              const std::string out_name = body.contains("output") ? need_string(body, "output") : stem_of(name) + "_mask.png";
+              const std::string path = output_path(out_name, {"png"});
+              if (out_name == name) throw HttpError{400, "cannot save the mask over the photo"};
+              const Mask m = request_mask(body, "mask", *img);
+              if (m.empty()) throw HttpError{400, "missing \"mask\""};
+              if (m.count() == 0) throw InputError(out_name, "the mask is empty: nothing to save");
+              write_png(path, m);
+              const std::string saved = add_file(path, true, ViewFileKind::Image);
+              {
+                std::lock_guard lock(cache_mutex);
+                photos.erase(saved);  // written again under this name: decode it again when opened
+              }
+              send_json(res, {{"name", saved}, {"pixels", m.count()}, {"width", m.width}, {"height", m.height}});
+            }));
+}
 
 int ViewServer::Impl::run_task(const nlohmann::json& body) {
   if (!body.is_object()) throw HttpError{400, "expected a JSON object"};
@@ -662,6 +1023,8 @@ void ViewServer::Impl::routes() {
     send_json(res, {{"error", "internal error"}});
   });
 
+  mask_routes(wrap);
+
   auto asset = [](const std::string& path, Response& res) {
     const auto* a = view_assets::find(path);
     if (!a) throw HttpError{404, "not found"};
@@ -679,6 +1042,7 @@ void ViewServer::Impl::routes() {
              j["grow"] = static_cast<bool>(options.grow);
              j["max_upload_bytes"] = options.max_upload_bytes;
              j["output_dir"] = fs::absolute(options.output_dir).string();
+             j["mask_photo"] = mask_photo.empty() ? nlohmann::json(nullptr) : nlohmann::json(mask_photo);
              send_json(res, j);
            }));
   http.Get("/api/raw", wrap([this](const Request& req, Response& res) {
@@ -802,6 +1166,20 @@ ViewServer::ViewServer(const std::vector<std::string>& files, ViewServerOptions 
     require_readable_file(f);
     impl_->add_file(f, false);
   }
+  // The first photo given (not a mask: grey levels, no transparency) opens in the mask tool.
+  for (const auto& f : impl_->files) {
+    if (f.kind != ViewFileKind::Image) continue;
+    try {
+      check_mask_tool_size(f.name, read_file_bytes(f.path));
+      const LoadedImage li = load_image(f.path);
+      if (!li.looks_like_mask && !li.has_transparency) {
+        impl_->mask_photo = f.name;
+        break;
+      }
+    } catch (const std::exception&) {
+      // Unreadable or too large: the page reports it when the photo is opened.
+    }
+  }
   std::error_code ec;
   fs::create_directories(impl_->options.output_dir, ec);
   if (!fs::is_directory(impl_->options.output_dir))
@@ -872,6 +1250,8 @@ void ViewServer::stop() {
 }
 
 std::string ViewServer::url() const { return "http://127.0.0.1:" + std::to_string(impl_->port) + "/"; }
+
+std::string ViewServer::mask_photo() const { return impl_->mask_photo; }
 
 std::vector<ViewFile> ViewServer::files() const {
   std::lock_guard lock(impl_->files_mutex);

@@ -93,6 +93,9 @@ class ViewServer {
   void stop();
   std::string url() const;
   std::vector<ViewFile> files() const;
+  // The first photo given on the command line (not a mask), which the page opens in the mask
+  // tool; "" when there is none.
+  std::string mask_photo() const;
 
  private:
   struct Impl;

@@ -761,6 +761,7 @@ controls.addEventListener('start', () => { state.interacting = true; applyBudget
 controls.addEventListener('end', () => { state.interacting = false; applyBudget(); });
 
 window.addEventListener('keydown', (ev) => {
+  if (maskKey(ev)) return;
   const k = ev.key.toLowerCase();
   const ctrl = ev.ctrlKey || ev.metaKey;
   const run = (f) => { ev.preventDefault(); try { f(); } catch (e) { status(e.message, true); } };
@@ -778,6 +779,7 @@ window.addEventListener('keydown', (ev) => {
   if (k === 'escape') return run(() => { if (state.edit) { state.edit.selection = []; drawSelection(); } });
   if (k === 'f') return run(frameAll);
   if (k === 'h' || k === '?') return run(() => { $('help').hidden = !$('help').hidden; });
+  if (k === 'm') return run(() => { showMaskView(!maskVisible()); if (maskVisible() && !mt.img && $('mask-photo').value) reportErrors(openMaskTool($('mask-photo').value)); });
   if (k === '[' || k === ']') return run(() => { const f = $('falloff'); f.value = (+f.value * (k === ']' ? 1.25 : 0.8)).toFixed(3); status(`bend falloff ${f.value} m`); });
 });
 
@@ -815,6 +817,8 @@ function layerOf(f) {
 async function refreshFiles() {
   const j = await getJSON('/api/files');
   state.files = j.files;
+  state.maskPhoto = j.mask_photo;
+  state.outputDir = j.output_dir;
   $('upload-limit').textContent = (j.max_upload_bytes / 1048576).toFixed(0) + ' MiB';
   $('grow').disabled = !j.grow;
   const box = $('files');
@@ -839,9 +843,17 @@ async function refreshFiles() {
     a.target = '_blank';
     if (f.written) a.className = 'written';
     row.append(cb, kind, a);
+    if (f.kind === 'image') {
+      const b = document.createElement('button');
+      b.textContent = 'mask';
+      b.title = 'open in the mask tool';
+      b.onclick = () => reportErrors(openMaskTool(f.name));
+      row.append(b);
+    }
     box.append(row);
   }
   fillSelect($('scan-cloud'), j.files.filter((f) => f.kind === 'cloud').map((f) => f.name));
+  fillSelect($('mask-photo'), j.files.filter((f) => f.kind === 'image').map((f) => f.name));
   fillSelect($('grow-source'), j.files.filter((f) => f.kind === 'volume' || f.kind === 'image').map((f) => f.name));
   drawPhotos();
   drawTables();
@@ -965,14 +977,395 @@ $('help-toggle').onclick = () => { $('help').hidden = !$('help').hidden; };
 document.body.addEventListener('dragover', (ev) => ev.preventDefault());
 document.body.addEventListener('drop', async (ev) => {
   ev.preventDefault();
+  let dropped = null;
   for (const file of ev.dataTransfer.files) {
     try {
       const r = await api('/api/upload?name=' + enc(file.name), { method: 'POST', body: file });
-      status(`uploaded ${(await r.json()).name}`);
+      const { name } = await r.json();
+      status(`uploaded ${name}`);
+      if (/\.(jpe?g|png)$/i.test(name)) dropped = name;
     } catch (e) { status(`${file.name}: ${e.message}`, true); }
   }
   await refreshFiles();
+  // A photo dropped on the mask tool opens in it.
+  if (dropped && maskVisible()) await openMaskTool(dropped);
 });
+
+// ---------------------------------------------------------------- mask tool
+// A 2D editor for the silhouette the seed method starts from (docs/view.md, "Mask tool"): the
+// server computes every mask (automatic, GrabCut from a box, refinement with strokes, strokes as
+// painted) and answers a PNG; the page keeps the PNG (for undo and the next request) and its
+// pixels (to draw the overlay). Coordinates sent are photo pixels.
+const mt = {
+  photo: null, img: null, w: 0, h: 0,
+  mask: null, bits: null,  // base64 PNG from the server, and its pixels (1 = tree)
+  strokes: [],             // [{mode: 'add'|'remove', radius, points: [[x, y], ...]}] since the last box/auto/clear
+  undo: [], redo: [],      // [{mask, strokes}] before each change / undone
+  tool: 'box', scale: 1, ox: 0, oy: 0,
+  drag: null, pan: null, pointer: null, busy: null, saved: null,
+};
+const kMaskUndoDepth = 50;
+const kMinBoxPx = 8;  // the server's GrabCut needs at least 8 x 8 pixels
+const maskCanvas = $('mask-canvas');
+const maskCtx = maskCanvas.getContext('2d');
+const overlay = document.createElement('canvas');
+
+function maskVisible() { return !$('mask-view').hidden; }
+function showMaskView(on) {
+  $('mask-view').hidden = !on;
+  $('mask-toggle').textContent = on ? '3D view' : 'show';
+  if (on) { resizeMask(); } else { resize(); }
+}
+function resizeMask() {
+  maskCanvas.width = view.clientWidth;
+  maskCanvas.height = view.clientHeight;
+  drawMask();
+}
+window.addEventListener('resize', () => { if (maskVisible()) resizeMask(); });
+function fitPhoto() {
+  if (!mt.img) return;
+  const W = view.clientWidth, H = view.clientHeight, margin = 16;
+  mt.scale = Math.min((W - 2 * margin) / mt.w, (H - 2 * margin) / mt.h);
+  mt.ox = (W - mt.w * mt.scale) / 2;
+  mt.oy = (H - mt.h * mt.scale) / 2;
+  drawMask();
+}
+const toPhoto = (cx, cy) => [(cx - mt.ox) / mt.scale, (cy - mt.oy) / mt.scale];
+const toCanvas = (x, y) => [mt.ox + x * mt.scale, mt.oy + y * mt.scale];
+
+function maskInfo(extra = '') {
+  const n = mt.bits ? mt.bits.reduce((s, v) => s + v, 0) : 0;
+  $('mask-info').textContent = mt.photo
+    ? `${mt.photo} ${mt.w} x ${mt.h}: mask ${n} px (${(100 * n / (mt.w * mt.h)).toFixed(1)} %), ${mt.strokes.length} strokes${extra ? '; ' + extra : ''}`
+    : 'no photo open';
+}
+
+// The overlay at photo size: the mask in translucent magenta, its outline in yellow.
+function buildOverlay() {
+  overlay.width = mt.w; overlay.height = mt.h;
+  const g = overlay.getContext('2d');
+  const id = g.createImageData(mt.w, mt.h);
+  const d = id.data, b = mt.bits, w = mt.w, h = mt.h;
+  if (b) {
+    for (let y = 0; y < h; ++y) for (let x = 0; x < w; ++x) {
+      const i = y * w + x;
+      if (!b[i]) continue;
+      const edge = x === 0 || y === 0 || x === w - 1 || y === h - 1 || !b[i - 1] || !b[i + 1] || !b[i - w] || !b[i + w];
+      const o = 4 * i;
+      if (edge) { d[o] = 255; d[o + 1] = 230; d[o + 2] = 0; d[o + 3] = 255; }
+      else { d[o] = 255; d[o + 1] = 0; d[o + 2] = 200; d[o + 3] = 95; }
+    }
+  }
+  g.putImageData(id, 0, 0);
+}
+
+function drawMask() {
+  const g = maskCtx;
+  g.setTransform(1, 0, 0, 1, 0, 0);
+  g.clearRect(0, 0, maskCanvas.width, maskCanvas.height);
+  if (!mt.img) {
+    g.fillStyle = '#ccd'; g.font = '14px system-ui';
+    g.fillText('Mask tool: choose a photo in the panel (or drop one on the page)', 20, 30);
+    return;
+  }
+  g.setTransform(mt.scale, 0, 0, mt.scale, mt.ox, mt.oy);
+  g.imageSmoothingEnabled = mt.scale < 1;
+  g.drawImage(mt.img, 0, 0);
+  g.imageSmoothingEnabled = false;
+  g.drawImage(overlay, 0, 0);
+  g.lineCap = 'round'; g.lineJoin = 'round';
+  const strokes = mt.drag && mt.drag.stroke ? [...mt.strokes, mt.drag.stroke] : mt.strokes;
+  for (const s of strokes) {
+    g.strokeStyle = s.mode === 'add' ? 'rgba(40, 220, 60, 0.55)' : 'rgba(240, 40, 40, 0.55)';
+    g.fillStyle = g.strokeStyle;
+    g.lineWidth = 2 * s.radius;
+    if (s.points.length === 1) {
+      g.beginPath(); g.arc(s.points[0][0], s.points[0][1], s.radius, 0, 7); g.fill();
+    } else {
+      g.beginPath();
+      g.moveTo(s.points[0][0], s.points[0][1]);
+      for (const p of s.points.slice(1)) g.lineTo(p[0], p[1]);
+      g.stroke();
+    }
+  }
+  g.setTransform(1, 0, 0, 1, 0, 0);
+  if (mt.drag && mt.drag.box) {
+    const [a, b] = [toCanvas(...mt.drag.box[0]), toCanvas(...mt.drag.box[1])];
+    g.setLineDash([6, 4]); g.strokeStyle = '#fff'; g.lineWidth = 2;
+    g.strokeRect(Math.min(a[0], b[0]), Math.min(a[1], b[1]), Math.abs(b[0] - a[0]), Math.abs(b[1] - a[1]));
+    g.setLineDash([]);
+  }
+  if (mt.pointer && mt.tool !== 'box') {
+    g.strokeStyle = mt.tool === 'add' ? '#3d3' : '#e33'; g.lineWidth = 1.5;
+    g.beginPath(); g.arc(mt.pointer[0], mt.pointer[1], brushRadius() * mt.scale, 0, 7); g.stroke();
+  }
+  if (mt.busy) {
+    g.fillStyle = 'rgba(0,0,0,0.55)'; g.fillRect(8, 8, 220, 24);
+    g.fillStyle = '#fff'; g.font = '13px system-ui'; g.fillText(mt.busy.text, 16, 25);
+  }
+}
+
+function brushRadius() { return +$('mask-brush').value; }
+function setTool(tool) {
+  mt.tool = tool;
+  for (const b of document.querySelectorAll('#mask-panel .tools button[data-tool]')) b.classList.toggle('active', b.dataset.tool === tool);
+  maskCanvas.style.cursor = tool === 'box' ? 'crosshair' : 'none';
+  drawMask();
+}
+function setBrush(r) {
+  const s = $('mask-brush');
+  s.value = Math.round(Math.min(+s.max, Math.max(+s.min, r)));
+  $('mask-brush-px').textContent = `${s.value} px`;
+  drawMask();
+}
+
+async function setMask(b64) {
+  mt.mask = b64;
+  mt.bits = null;
+  if (b64) {
+    const img = new Image();
+    img.src = 'data:image/png;base64,' + b64;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = mt.w; c.height = mt.h;
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const d = g.getImageData(0, 0, mt.w, mt.h).data;
+    mt.bits = new Uint8Array(mt.w * mt.h);
+    for (let i = 0; i < mt.bits.length; ++i) mt.bits[i] = d[4 * i] > 127 ? 1 : 0;
+  }
+  buildOverlay();
+  maskInfo();
+  drawMask();
+}
+function pushUndo() {
+  mt.undo.push({ mask: mt.mask, strokes: mt.strokes.slice() });
+  if (mt.undo.length > kMaskUndoDepth) mt.undo.shift();
+  mt.redo = [];
+}
+// Undo and redo wait for the request in flight (they go through the same queue).
+const maskUndo = () => maskEnqueue(async () => {
+  const u = mt.undo.pop();
+  if (!u) return status('mask tool: nothing to undo');
+  mt.redo.push({ mask: mt.mask, strokes: mt.strokes.slice() });
+  mt.strokes = u.strokes;
+  await setMask(u.mask);
+});
+const maskRedo = () => maskEnqueue(async () => {
+  const r = mt.redo.pop();
+  if (!r) return status('mask tool: nothing to redo');
+  mt.undo.push({ mask: mt.mask, strokes: mt.strokes.slice() });
+  mt.strokes = r.strokes;
+  await setMask(r.mask);
+});
+
+async function blobToBase64(blob) {
+  const url = await new Promise((resolve, reject) => {
+    const r = new FileReader();
+    r.onload = () => resolve(r.result);
+    r.onerror = () => reject(r.error);
+    r.readAsDataURL(blob);
+  });
+  return url.slice(url.indexOf(',') + 1);
+}
+
+async function openMaskTool(name) {
+  if (!name) return status('mask tool: no photo chosen', true);
+  const img = new Image();
+  img.src = '/api/raw?name=' + enc(name);
+  try { await img.decode(); } catch (e) { return status(`${name}: the browser cannot decode this image`, true); }
+  Object.assign(mt, { photo: name, img, w: img.naturalWidth, h: img.naturalHeight, mask: null, bits: null, strokes: [], undo: [], redo: [], saved: null });
+  $('mask-photo').value = name;
+  const stem = name.replace(/\.[^.]+$/, '');
+  $('mask-name').value = `${stem}_mask.png`;
+  $('mask-brush').max = Math.max(20, Math.round(Math.max(mt.w, mt.h) / 8));
+  setBrush(Math.max(3, Math.round(Math.max(mt.w, mt.h) / 80)));
+  showMaskView(true);
+  fitPhoto();
+  await setMask(null);
+  // A mask saved before for this photo is the starting point.
+  const prior = state.files.find((f) => f.name === `${stem}_mask.png` && f.name !== name);
+  if (prior) {
+    try {
+      const b64 = await blobToBase64(await (await api('/api/raw?name=' + enc(prior.name))).blob());
+      const probe = new Image();
+      probe.src = 'data:image/png;base64,' + b64;
+      await probe.decode();
+      if (probe.naturalWidth === mt.w && probe.naturalHeight === mt.h) { await setMask(b64); maskInfo(`started from ${prior.name}`); }
+    } catch (e) { /* not a usable mask: start empty */ }
+  }
+  status(`mask tool: ${name}; B box, A/R brushes, Enter refine, Ctrl+S save, G grow (H for all keys)`);
+}
+
+// One server request at a time; the answer replaces the mask (the previous one goes to undo).
+let maskQueue = Promise.resolve();
+function maskEnqueue(f) {
+  maskQueue = maskQueue.then(f).catch((e) => status(e.message, true));
+  return maskQueue;
+}
+function maskRequest(label, path, body, { keepStrokes = true } = {}) {
+  if (!mt.photo) { status('mask tool: open a photo first', true); return Promise.resolve(); }
+  return maskEnqueue(async () => {
+    mt.busy = { text: `${label}...` };
+    drawMask();
+    const t0 = performance.now();
+    try {
+      const r = await postJSON(path, { photo: mt.photo, ...body });
+      pushUndo();
+      if (!keepStrokes) mt.strokes = [];
+      await setMask(r.mask);
+      const msg = `${label}: ${r.pixels} px in ${r.seconds.toFixed(2)} s (round trip ${((performance.now() - t0) / 1000).toFixed(2)} s)`;
+      maskInfo(label + (r.warnings.length ? ` (${r.warnings.length} warnings)` : ''));
+      status(r.warnings.length ? `${msg}; ${r.warnings.join('; ')}` : msg, r.warnings.length > 0);
+    } catch (e) {
+      status(`${label}: ${e.message}`, true);
+    } finally {
+      mt.busy = null;
+      drawMask();
+    }
+  });
+}
+const maskAuto = () => maskRequest('auto mask', '/api/mask/auto', {}, { keepStrokes: false });
+const maskBox = (b) => maskRequest('GrabCut in the box', '/api/mask/box', { box: b }, { keepStrokes: false });
+const maskRefine = () => maskRequest('refine (GrabCut)', '/api/mask/refine', { mask: mt.mask, strokes: mt.strokes, method: 'grabcut' });
+const maskPaint = () => maskRequest('strokes applied', '/api/mask/refine', { mask: mt.mask, strokes: mt.strokes, method: 'paint' });
+function maskClear() {
+  if (!mt.photo) return;
+  pushUndo();
+  mt.strokes = [];
+  setMask(null);
+}
+async function maskSave() {
+  await maskQueue;
+  if (!mt.photo) throw new Error('mask tool: open a photo first');
+  if (!mt.mask) throw new Error('mask tool: no mask to save yet (auto, box or brushes first)');
+  const r = await postJSON('/api/mask/save', { photo: mt.photo, mask: mt.mask, output: $('mask-name').value });
+  mt.saved = r.name;
+  status(`saved ${r.name} (${r.pixels} px) in ${state.outputDir || '--out'}`);
+  await refreshFiles();
+  return r.name;
+}
+async function maskGrow() {
+  const input = await maskSave();
+  const species = $('species').value, season = $('season').value, seed = +$('seed').value;
+  for (const n of state.grown) { const m = state.meshes[n]; if (m) { scene.remove(m.group); delete state.meshes[n]; } }
+  state.grown.clear();
+  showMaskView(false);
+  const j = await runTask({ task: 'grow', input, mask: true, species, season, seed, height: +$('height').value,
+    output: uniqueName(`${input.replace(/_mask\.png$/, '').replace(/\.[^.]+$/, '')}_${species}_${season}_${seed}`, '.glb') });
+  if (j.state === 'done') { placeSideBySide(); frameAll(); }
+  return j;
+}
+const reportErrors = (p) => Promise.resolve(p).catch((e) => status(e.message, true));
+
+// Pointer input (mouse, pen and touch): left/one-finger drag draws with the tool, right or
+// middle drag pans, the wheel zooms about the pointer.
+maskCanvas.addEventListener('contextmenu', (ev) => ev.preventDefault());
+maskCanvas.addEventListener('pointerdown', (ev) => {
+  if (!mt.img || mt.drag || mt.pan) return;
+  maskCanvas.setPointerCapture(ev.pointerId);
+  if (ev.button === 1 || ev.button === 2) { mt.pan = { id: ev.pointerId, x: ev.offsetX, y: ev.offsetY }; return; }
+  if (ev.button !== 0) return;
+  const p = toPhoto(ev.offsetX, ev.offsetY);
+  if (mt.tool === 'box') mt.drag = { id: ev.pointerId, box: [p, p] };
+  else mt.drag = { id: ev.pointerId, stroke: { mode: mt.tool, radius: brushRadius(), points: [p.map((v) => +v.toFixed(1))] } };
+  drawMask();
+});
+maskCanvas.addEventListener('pointermove', (ev) => {
+  mt.pointer = [ev.offsetX, ev.offsetY];
+  if (mt.pan && ev.pointerId === mt.pan.id) {
+    mt.ox += ev.offsetX - mt.pan.x; mt.oy += ev.offsetY - mt.pan.y;
+    mt.pan.x = ev.offsetX; mt.pan.y = ev.offsetY;
+  } else if (mt.drag && ev.pointerId === mt.drag.id) {
+    const p = toPhoto(ev.offsetX, ev.offsetY);
+    if (mt.drag.box) mt.drag.box[1] = p;
+    else {
+      const pts = mt.drag.stroke.points, last = pts[pts.length - 1];
+      // Points a third of the brush apart: smooth strokes, small requests.
+      if (Math.hypot(p[0] - last[0], p[1] - last[1]) >= Math.max(0.5, mt.drag.stroke.radius / 3)) pts.push(p.map((v) => +v.toFixed(1)));
+    }
+  }
+  drawMask();
+});
+function endPointer(ev) {
+  if (mt.pan && ev.pointerId === mt.pan.id) { mt.pan = null; return; }
+  if (!mt.drag || ev.pointerId !== mt.drag.id) return;
+  const d = mt.drag;
+  mt.drag = null;
+  if (ev.type === 'pointercancel') return drawMask();
+  if (d.box) {
+    const [a, b] = d.box;
+    const box = [Math.min(a[0], b[0]), Math.min(a[1], b[1]), Math.max(a[0], b[0]), Math.max(a[1], b[1])].map(Math.round);
+    if (box[2] - box[0] < kMinBoxPx || box[3] - box[1] < kMinBoxPx) { status('mask tool: drag a larger box around the tree', true); return drawMask(); }
+    maskBox(box);
+  } else {
+    pushUndo();
+    mt.strokes.push(d.stroke);
+    maskInfo('Enter refines with GrabCut, P applies the strokes as painted');
+  }
+  drawMask();
+}
+maskCanvas.addEventListener('pointerup', endPointer);
+maskCanvas.addEventListener('pointercancel', endPointer);
+maskCanvas.addEventListener('pointerleave', () => { mt.pointer = null; drawMask(); });
+maskCanvas.addEventListener('wheel', (ev) => {
+  if (!mt.img) return;
+  ev.preventDefault();
+  const k = Math.exp(-ev.deltaY * 0.0015);
+  const [px, py] = toPhoto(ev.offsetX, ev.offsetY);
+  mt.scale = Math.min(40, Math.max(0.02, mt.scale * k));
+  mt.ox = ev.offsetX - px * mt.scale; mt.oy = ev.offsetY - py * mt.scale;
+  drawMask();
+}, { passive: false });
+
+// Keys while the mask tool is shown; true when the key was the tool's.
+function maskKey(ev) {
+  if (!maskVisible()) return false;
+  const k = ev.key.toLowerCase();
+  const ctrl = ev.ctrlKey || ev.metaKey;
+  const take = (f) => { ev.preventDefault(); reportErrors(f()); return true; };
+  if (ctrl && k === 's') return take(maskSave);
+  if (ev.target.closest && ev.target.closest('input, select, textarea')) return false;
+  if (ctrl && (k === 'y' || (k === 'z' && ev.shiftKey))) return take(maskRedo);
+  if (ctrl && k === 'z') return take(maskUndo);
+  if (ctrl || ev.altKey) return false;
+  if (k === 'b') return take(() => setTool('box'));
+  if (k === 'a') return take(() => setTool('add'));
+  if (k === 'r') return take(() => setTool('remove'));
+  if (k === 'u') return take(maskAuto);
+  if (k === 'enter') return take(maskRefine);
+  if (k === 'p') return take(maskPaint);
+  if (k === 'g') return take(maskGrow);
+  if (k === 'f') return take(fitPhoto);
+  if (k === '[' || k === ']') return take(() => setBrush(brushRadius() * (k === ']' ? 1.25 : 0.8) + (k === ']' ? 1 : -1)));
+  if (k === 'escape') return take(() => { mt.drag = null; drawMask(); });
+  return false;
+}
+
+$('mask-toggle').onclick = (ev) => { ev.preventDefault(); showMaskView(!maskVisible()); if (maskVisible() && !mt.img && $('mask-photo').value) reportErrors(openMaskTool($('mask-photo').value)); };
+$('mask-open').onclick = () => reportErrors(openMaskTool($('mask-photo').value));
+$('mask-upload').onchange = async (ev) => {
+  const file = ev.target.files[0];
+  if (!file) return;
+  try {
+    const r = await api('/api/upload?name=' + enc(file.name), { method: 'POST', body: file });
+    const { name } = await r.json();
+    await refreshFiles();
+    await openMaskTool(name);
+  } catch (e) { status(`${file.name}: ${e.message}`, true); }
+  ev.target.value = '';
+};
+for (const b of document.querySelectorAll('#mask-panel .tools button[data-tool]')) b.onclick = () => setTool(b.dataset.tool);
+$('mask-auto').onclick = () => reportErrors(maskAuto());
+$('mask-refine').onclick = () => reportErrors(maskRefine());
+$('mask-paint').onclick = () => reportErrors(maskPaint());
+$('mask-undo').onclick = () => reportErrors(maskUndo());
+$('mask-redo').onclick = () => reportErrors(maskRedo());
+$('mask-clear').onclick = () => maskClear();
+$('mask-save').onclick = () => reportErrors(maskSave());
+$('mask-grow').onclick = () => reportErrors(maskGrow());
+$('mask-brush').oninput = () => setBrush(brushRadius());
+setTool('box');
 
 // ---------------------------------------------------------------- render loop
 function renderNow() {
@@ -1030,6 +1423,13 @@ window.tv = {
     };
     requestAnimationFrame(step);
   }),
+  mask: {
+    info: () => ({ photo: mt.photo, width: mt.w, height: mt.h, visible: maskVisible(), busy: !!mt.busy,
+      pixels: mt.bits ? mt.bits.reduce((s, v) => s + v, 0) : 0, strokes: mt.strokes.length, undo: mt.undo.length, redo: mt.redo.length, saved: mt.saved }),
+    bits: () => (mt.bits ? Array.from(mt.bits) : null),
+    toScreen: (x, y) => { const r = maskCanvas.getBoundingClientRect(); const [cx, cy] = toCanvas(x, y); return { x: r.left + cx, y: r.top + cy }; },
+    idle: () => maskQueue,
+  },
   budget: () => currentBudget(),
   drawnPoints: () => Object.values(state.clouds).reduce((s, c) => s + c.points.geometry.drawRange.count, 0),
 };
@@ -1043,5 +1443,9 @@ refreshFiles()
     window.tv.loadMs = performance.now();
     window.tv.ready = true;
     status(`${state.files.length} files; H for keys and mouse`);
+    // `treerecon view PHOTO.jpg` (or #mask=NAME in the URL) opens the mask tool with the photo.
+    const hash = decodeURIComponent((location.hash.match(/^#mask=(.+)$/) || [])[1] || '');
+    const start = hash || state.maskPhoto;
+    if (start) return openMaskTool(start);
   })
   .catch((e) => { window.tv.error = e.message; status(e.message, true); });

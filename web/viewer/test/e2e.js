@@ -2,12 +2,13 @@
 // loads a cloud and a skeleton made by `treerecon skeleton`, performs every edit operation
 // through the page's mouse and keyboard gestures, undoes and redoes, saves, and checks that
 // `treerecon edit` with the saved script reproduces the saved skeleton byte for byte; then
-// checks a screenshot shows the tree. Exit 77 = skipped (no Chromium or node_modules).
+// checks a screenshot shows the tree; then the mask tool (mask_e2e.js). Exit 77 = skipped (no Chromium or node_modules).
 // usage: node e2e.js CLI SOURCE_DIR TMP_DIR
 'use strict';
 const fs = require('fs');
 const path = require('path');
 const { skip, findChromium, loadPlaywright, startViewer, launch, run } = require('./common');
+const { maskToolChecks } = require('./mask_e2e');
 
 const [cli, source, tmpBase] = process.argv.slice(2);
 if (!cli || !source || !tmpBase) { console.error('usage: node e2e.js CLI SOURCE_DIR TMP_DIR'); process.exit(2); }
@@ -269,6 +270,9 @@ async function lastEdit(page) { const e = await edits(page); return e[e.length -
     const pageNodes = await page.evaluate(() => window.tv.draft().nodes.length);
     check(JSON.parse(fs.readFileSync(saved, 'utf8')).nodes.length === pageNodes, `saved skeleton has the page's ${pageNodes} nodes`);
     check(errors.length === 0, `no page errors ${errors.join('; ')}`);
+
+    // --- the mask tool, on a second viewer started with a photo only
+    await maskToolChecks(cli, browser, tmp, check);
   } finally {
     await browser.close();
     viewer.proc.kill('SIGTERM');
