@@ -36,7 +36,7 @@ const view = $('view');
 // No MSAA: points need none, and it multiplies the fill cost (4x with software WebGL).
 const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
 renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
-view.appendChild(renderer.domElement);
+view.prepend(renderer.domElement);  // first: `#view canvas` is the 3D view (the mask tool's canvas follows)
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0xeef1f5);
 const camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20000);

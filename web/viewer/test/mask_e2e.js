@@ -125,6 +125,7 @@ async function maskToolChecks(cli, browser, tmp, check) {
     const painted = await bits();
     check(painted[yCut * W + Math.round(0.5 * W)] === 0 && painted[Math.round(0.45 * H) * W + Math.round(0.5 * W)] === 1,
       'apply strokes removes the band as painted');
+    await page.screenshot({ path: path.join(dir, 'mask.png') });
     const finalIou = iou(painted, truth);
     check(finalIou > 0.8, `the edited mask still matches the tree (IoU ${finalIou.toFixed(3)})`);
 
