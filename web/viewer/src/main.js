@@ -1446,6 +1446,7 @@ refreshFiles()
     // `treerecon view PHOTO.jpg` (or #mask=NAME in the URL) opens the mask tool with the photo.
     const hash = decodeURIComponent((location.hash.match(/^#mask=(.+)$/) || [])[1] || '');
     const start = hash || state.maskPhoto;
+    if (!start && !state.files.some((f) => f.kind === 'image')) $('mask-panel').open = false;  // scans: out of the way
     if (start) return openMaskTool(start);
   })
   .catch((e) => { window.tv.error = e.message; status(e.message, true); });
