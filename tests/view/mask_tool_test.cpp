@@ -7,6 +7,8 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "test_util.h"
 #include "treerecon/core/error.h"
@@ -144,6 +146,45 @@ TEST_F(ViewMaskTool, OpensWithTheFirstPhotoNotAMask) {
   auto r = client_->Get("/api/files");
   ASSERT_TRUE(r);
   EXPECT_EQ(nlohmann::json::parse(r->body)["mask_photo"], "tree_photo.png");
+}
+
+TEST_F(ViewMaskTool, OpenGivesTheDecodedSizeAndTheExifOrientation) {
+  start();
+  const Answer a = post("/api/mask/open", {{"photo", "tree_photo.png"}});
+  ASSERT_EQ(a.status, 200) << a.body.dump();
+  EXPECT_EQ(a.body["width"], 320);
+  EXPECT_EQ(a.body["height"], 240);
+  EXPECT_EQ(a.body["orientation"], 1);
+  // A JPEG with an EXIF APP1 segment saying "turn a quarter clockwise" (orientation 6), in both
+  // byte orders.
+  const cv::Mat rgb(photo_.height, photo_.width, CV_8UC3, photo_.pixels.data());
+  std::vector<std::uint8_t> jpeg;
+  ASSERT_TRUE(cv::imencode(".jpg", rgb, jpeg));
+  for (const bool little : {true, false}) {
+    std::vector<std::uint8_t> tiff = little ? std::vector<std::uint8_t>{'I', 'I', 42, 0, 8, 0, 0, 0, 1, 0, 0x12, 0x01, 3, 0, 1, 0, 0, 0, 6, 0, 0, 0, 0, 0, 0, 0}
+                                            : std::vector<std::uint8_t>{'M', 'M', 0, 42, 0, 0, 0, 8, 0, 1, 0x01, 0x12, 0, 3, 0, 0, 0, 1, 0, 6, 0, 0, 0, 0, 0, 0};
+    std::vector<std::uint8_t> app1 = {0xff, 0xe1, 0, 0, 'E', 'x', 'i', 'f', 0, 0};
+    app1.insert(app1.end(), tiff.begin(), tiff.end());
+    app1[2] = static_cast<std::uint8_t>((app1.size() - 2) >> 8);
+    app1[3] = static_cast<std::uint8_t>((app1.size() - 2) & 0xff);
+    std::vector<std::uint8_t> turned(jpeg.begin(), jpeg.begin() + 2);
+    turned.insert(turned.end(), app1.begin(), app1.end());
+    turned.insert(turned.end(), jpeg.begin() + 2, jpeg.end());
+    const std::string name = little ? "turned_ii.jpg" : "turned_mm.jpg";
+    auto up = client_->Post(("/api/upload?name=" + name).c_str(), std::string(turned.begin(), turned.end()), "image/jpeg");
+    ASSERT_TRUE(up);
+    ASSERT_EQ(up->status, 200) << up->body;
+    const Answer t = post("/api/mask/open", {{"photo", name}});
+    ASSERT_EQ(t.status, 200) << t.body.dump();
+    EXPECT_EQ(t.body["width"], 320);  // as stored, not turned
+    EXPECT_EQ(t.body["height"], 240);
+    EXPECT_EQ(t.body["orientation"], 6) << name;
+  }
+  // A corrupt JPEG: 422, and the server keeps serving.
+  std::string broken(reinterpret_cast<const char*>(jpeg.data()), 600);
+  ASSERT_EQ(client_->Post("/api/upload?name=broken.jpg", broken, "image/jpeg")->status, 200);
+  EXPECT_EQ(post("/api/mask/open", {{"photo", "broken.jpg"}}).status, 422);
+  EXPECT_TRUE(serving());
 }
 
 TEST_F(ViewMaskTool, BoxFindsTheDrawnTreeAndTheSavedMaskReadsBack) {

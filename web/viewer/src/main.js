@@ -1169,12 +1169,34 @@ async function blobToBase64(blob) {
   return url.slice(url.indexOf(',') + 1);
 }
 
+// The photo as the server decodes it: browsers turn JPEGs by their EXIF orientation when
+// drawing, the server does not, so the page draws the turned image back into the stored pixel
+// order (masks and coordinates are in that order). Orientations: 2 mirror, 3 half turn,
+// 4 flip, 5 transpose, 6 quarter turn clockwise, 7 transverse, 8 quarter turn anticlockwise.
+function unorient(shown, info) {
+  const rw = info.width, rh = info.height, o = info.orientation || 1;
+  const swap = o >= 5;
+  if ((swap ? [rh, rw] : [rw, rh]).join() !== [shown.naturalWidth, shown.naturalHeight].join())
+    throw new Error(`${info.photo}: the browser shows it ${shown.naturalWidth} x ${shown.naturalHeight}, the server reads ${rw} x ${rh}`);
+  if (o === 1) return shown;
+  const c = document.createElement('canvas');
+  c.width = rw; c.height = rh;
+  const g = c.getContext('2d');
+  const m = { 2: [-1, 0, 0, 1, rw, 0], 3: [-1, 0, 0, -1, rw, rh], 4: [1, 0, 0, -1, 0, rh], 5: [0, 1, 1, 0, 0, 0],
+    6: [0, -1, 1, 0, 0, rh], 7: [0, -1, -1, 0, rw, rh], 8: [0, 1, -1, 0, rw, 0] }[o];
+  g.setTransform(...m);
+  g.drawImage(shown, 0, 0);
+  return c;
+}
+
 async function openMaskTool(name) {
   if (!name) return status('mask tool: no photo chosen', true);
-  const img = new Image();
-  img.src = '/api/raw?name=' + enc(name);
-  try { await img.decode(); } catch (e) { return status(`${name}: the browser cannot decode this image`, true); }
-  Object.assign(mt, { photo: name, img, w: img.naturalWidth, h: img.naturalHeight, mask: null, bits: null, strokes: [], undo: [], redo: [], saved: null });
+  const shown = new Image();
+  shown.src = '/api/raw?name=' + enc(name);
+  try { await shown.decode(); } catch (e) { return status(`${name}: the browser cannot decode this image`, true); }
+  const info = await postJSON('/api/mask/open', { photo: name });
+  const img = unorient(shown, info);
+  Object.assign(mt, { photo: name, img, w: info.width, h: info.height, mask: null, bits: null, strokes: [], undo: [], redo: [], saved: null });
   $('mask-photo').value = name;
   const stem = name.replace(/\.[^.]+$/, '');
   $('mask-name').value = `${stem}_mask.png`;
