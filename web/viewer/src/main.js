@@ -1449,6 +1449,7 @@ window.tv = {
     info: () => ({ photo: mt.photo, width: mt.w, height: mt.h, visible: maskVisible(), busy: !!mt.busy,
       pixels: mt.bits ? mt.bits.reduce((s, v) => s + v, 0) : 0, strokes: mt.strokes.length, undo: mt.undo.length, redo: mt.redo.length, saved: mt.saved }),
     bits: () => (mt.bits ? Array.from(mt.bits) : null),
+    strokes: () => mt.strokes.map((x) => ({ ...x, points: x.points.map((q) => [...q]) })),
     toScreen: (x, y) => { const r = maskCanvas.getBoundingClientRect(); const [cx, cy] = toCanvas(x, y); return { x: r.left + cx, y: r.top + cy }; },
     idle: () => maskQueue,
   },

@@ -1,7 +1,8 @@
 // The mask tool end to end (part of view_e2e): `treerecon view PHOTO.png` opens the mask tool
-// with a synthetic photo; drag a box (GrabCut), paint a remove stroke, refine, undo and redo, apply
-// the strokes as painted, save (Ctrl+S) and grow (G); checks the mask against the drawn tree, the saved
-// PNG and that the grown tree is drawn, with no page or console errors.
+// with a synthetic photo; drag a box (GrabCut), paint a remove stroke, refine, undo and redo,
+// apply the strokes as painted, paint with a touch drag, save (Ctrl+S) and grow (G); checks the
+// masks against the drawn tree, the saved PNG and that the grown tree is drawn, with no page or
+// console errors.
 'use strict';
 const fs = require('fs');
 const path = require('path');
@@ -128,6 +129,19 @@ async function maskToolChecks(cli, browser, tmp, check) {
     await page.screenshot({ path: path.join(dir, 'mask.png') });
     const finalIou = iou(painted, truth);
     check(finalIou > 0.8, `the edited mask still matches the tree (IoU ${finalIou.toFixed(3)})`);
+
+    // --- touch: a one-finger drag paints a stroke too (pointer events)
+    const cdp = await page.context().newCDPSession(page);
+    await cdp.send('Emulation.setTouchEmulationEnabled', { enabled: true, maxTouchPoints: 1 });
+    const u0 = await at(0.1 * W, 0.1 * H), u1 = await at(0.1 * W, 0.5 * H);
+    const touch = (type, p) => cdp.send('Input.dispatchTouchEvent', { type, touchPoints: p ? [{ x: p.x, y: p.y }] : [] });
+    await touch('touchStart', u0);
+    for (let k = 1; k <= 10; ++k) await touch('touchMove', { x: u0.x, y: u0.y + (u1.y - u0.y) * k / 10 });
+    await touch('touchEnd');
+    const touched = (await page.evaluate(() => window.tv.mask.strokes())).pop();
+    check(touched && touched.mode === 'remove' && touched.points.length >= 5 &&
+      Math.abs(touched.points[touched.points.length - 1][1] - 0.5 * H) < 3, `a touch drag paints a stroke (${touched ? touched.points.length : 0} points)`);
+    await cdp.send('Emulation.setTouchEmulationEnabled', { enabled: false });
 
     // --- save (Ctrl+S) and grow (G)
     await page.mouse.move(5, 5);
