@@ -290,24 +290,31 @@ TEST_F(ViewMaskTool, BadRequestsGet4xxWithAMessageAndTheServerKeepsServing) {
   bomb[16] = 0x7f;  // width ~2^31 in IHDR
   expect(post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(bomb)}}), 422, "the photo 320 x 240");
   // Strokes: bad mode, radius, points; too many points.
-  const auto stroke = [](nlohmann::json s) { return nlohmann::json::array({std::move(s)}); };
-  expect(post("/api/mask/refine", {{"photo", photo}, {"strokes", stroke({{"mode", "x"}, {"radius", 3}, {"points", {{1, 1}}}})}}), 400, "mode");
-  expect(post("/api/mask/refine", {{"photo", photo}, {"strokes", stroke({{"mode", "add"}, {"radius", 0}, {"points", {{1, 1}}}})}}), 400, "radius");
-  expect(post("/api/mask/refine", {{"photo", photo}, {"strokes", stroke({{"mode", "add"}, {"radius", 3}, {"points", {{1}}}})}}), 400, "[x, y]");
-  expect(post("/api/mask/refine", {{"photo", photo}, {"strokes", stroke({{"mode", "add"}, {"radius", 3}, {"points", nlohmann::json::array()}})}}), 400, "points");
+  const auto strokes = [&](const std::string& mode, double radius, nlohmann::json points) {
+    return post("/api/mask/refine",
+                {{"photo", photo}, {"strokes", {{{"mode", mode}, {"radius", radius}, {"points", std::move(points)}}}}});
+  };
+  expect(strokes("x", 3, {{1, 1}}), 400, "mode");
+  expect(strokes("add", 0, {{1, 1}}), 400, "radius");
+  expect(strokes("add", 3, {{1}}), 400, "[x, y]");
+  expect(strokes("add", 3, nlohmann::json::array()), 400, "points");
   nlohmann::json many = nlohmann::json::array();
   for (int i = 0; i < 60000; ++i) many.push_back({i % 300, 5});
-  expect(post("/api/mask/refine", {{"photo", photo}, {"strokes", stroke({{"mode", "add"}, {"radius", 3}, {"points", many}})}}), 413, "stroke points");
+  expect(strokes("add", 3, many), 413, "stroke points");
   expect(post("/api/mask/refine", {{"photo", photo}, {"method", "magic"}}), 400, "method");
   // Saves: empty mask, no mask, over the photo, outside the output folder, a foreign file.
   expect(post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(encode_png(Mask(320, 240)))}}), 422, "empty");
   expect(post("/api/mask/save", {{"photo", photo}}), 400, "mask");
   Mask some(320, 240);
   some.set(5, 5, true);
-  expect(post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(encode_png(some))}, {"output", "../x.png"}}), 400, "output name");
-  expect(post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(encode_png(some))}, {"output", "x.jpg"}}), 400, ".png");
+  const auto save_as = [&](const std::string& output) {
+    return post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(encode_png(some))}, {"output", output}});
+  };
+  expect(save_as("../x.png"), 400, "output name");
+  expect(save_as("x.jpg"), 400, ".png");
+  expect(save_as("tree_photo.png"), 400, "over the photo");
   std::ofstream(dir_ / "out" / "foreign_mask.png") << "not ours";
-  expect(post("/api/mask/save", {{"photo", photo}, {"mask", to_base64(encode_png(some))}, {"output", "foreign_mask.png"}}), 409, "already exists");
+  expect(save_as("foreign_mask.png"), 409, "already exists");
   EXPECT_TRUE(serving());
   // A good request still works after all that.
   EXPECT_EQ(post("/api/mask/box", {{"photo", photo}, {"box", {80, 25, 240, 205}}}).status, 200);
