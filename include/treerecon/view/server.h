@@ -1,5 +1,7 @@
 #pragma once
-// `treerecon view`: a local web viewer and skeleton editor served over HTTP (docs/view.md).
+// `treerecon view`: a local web viewer, skeleton editor and mask tool served over HTTP
+// (docs/view.md). The mask tool's requests (/api/mask/*) compute silhouette masks of a photo
+// (automatic, GrabCut from a box, refinement with strokes) and save them as <stem>_mask.png.
 //
 // Security model: the server listens on 127.0.0.1 only. Requests name files by their plain
 // file name (no folder part), and only the files given on the command line or written by the

@@ -947,6 +947,7 @@ $('grow').onclick = () => {
   const input = $('grow-source').value;
   if (!input) return status('no volume, photo or mask to grow from', true);
   const species = $('species').value, season = $('season').value, seed = +$('seed').value;
+  if (maskVisible()) showMaskView(false);  // the tree appears in the 3D view
   // Regrowing replaces the previous grown tree in the view.
   for (const n of state.grown) { const m = state.meshes[n]; if (m) { scene.remove(m.group); delete state.meshes[n]; } }
   runTask({ task: 'grow', input, species, season, seed, height: +$('height').value,
