@@ -520,6 +520,9 @@ constexpr std::size_t kPhotoCacheSize = 4;
 constexpr std::size_t kMaxStrokePoints = 50'000;
 constexpr double kMinBrushRadius = 0.5, kMaxBrushRadius = 1000;
 constexpr double kMaxStrokeWork = 5e8;
+// GrabCut's working copy (longer side, px) a request may ask for: coarser is faster, finer
+// follows thin branches; the default is GrabCutOptions::work_size.
+constexpr double kMinWorkSize = 160, kMaxWorkSize = 1600;
 constexpr double kMaxCoordinate = 1e6;  // px: box and stroke coordinates beyond this are malformed
 
 constexpr char kBase64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -845,6 +848,7 @@ void ViewServer::Impl::mask_routes(const std::function<httplib::Server::Handler(
               const PixelBox box = request_box(body);
               GrabCutOptions o;
               o.iterations = static_cast<int>(opt_number(body, "iterations", o.iterations, 1, 10));
+              o.work_size = static_cast<int>(opt_number(body, "work_size", o.work_size, kMinWorkSize, kMaxWorkSize));
               std::lock_guard lock(mask_mutex);
               const auto t0 = std::chrono::steady_clock::now();
               const Mask m = mask_from_box(*img, box, name, o);
@@ -860,6 +864,7 @@ void ViewServer::Impl::mask_routes(const std::function<httplib::Server::Handler(
               if (method != "grabcut" && method != "paint") throw HttpError{400, "\"method\" must be grabcut or paint"};
               GrabCutOptions o;
               o.iterations = static_cast<int>(opt_number(body, "iterations", o.iterations, 1, 10));
+              o.work_size = static_cast<int>(opt_number(body, "work_size", o.work_size, kMinWorkSize, kMaxWorkSize));
               const Mask current = request_mask(body, "mask", *img);
               const std::vector<std::uint8_t> labels = stroke_labels(body, img->width, img->height);
               std::lock_guard lock(mask_mutex);

@@ -273,6 +273,8 @@ TEST_F(ViewMaskTool, BadRequestsGet4xxWithAMessageAndTheServerKeepsServing) {
   expect(post("/api/mask/box", {{"photo", photo}, {"box", {1, 2, 3}}}), 400, "box");
   expect(post("/api/mask/box", {{"photo", photo}, {"box", {0, 0, 1e300, 5}}}), 400, "box");
   expect(post("/api/mask/box", {{"photo", photo}}), 400, "box");
+  expect(post("/api/mask/box", {{"photo", photo}, {"box", {80, 25, 240, 205}}, {"work_size", 10}}), 400, "work_size");
+  expect(post("/api/mask/box", {{"photo", photo}, {"box", {80, 25, 240, 205}}, {"iterations", 0}}), 400, "iterations");
   // Photos: unknown, not an image, a path.
   expect(post("/api/mask/box", {{"photo", "nope.png"}, {"box", {0, 0, 100, 100}}}), 404, "nope.png");
   expect(post("/api/mask/box", {{"photo", "skeleton_y.json"}, {"box", {0, 0, 100, 100}}}), 400, "skeleton");

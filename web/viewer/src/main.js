@@ -1249,8 +1249,10 @@ function maskRequest(label, path, body, { keepStrokes = true } = {}) {
   });
 }
 const maskAuto = () => maskRequest('auto mask', '/api/mask/auto', {}, { keepStrokes: false });
-const maskBox = (b) => maskRequest('GrabCut in the box', '/api/mask/box', { box: b }, { keepStrokes: false });
-const maskRefine = () => maskRequest('refine (GrabCut)', '/api/mask/refine', { mask: mt.mask, strokes: mt.strokes, method: 'grabcut' });
+const workSize = () => +$('mask-work').value;
+const maskBox = (b) => maskRequest('GrabCut in the box', '/api/mask/box', { box: b, work_size: workSize() }, { keepStrokes: false });
+const maskRefine = () => maskRequest('refine (GrabCut)', '/api/mask/refine',
+  { mask: mt.mask, strokes: mt.strokes, method: 'grabcut', work_size: workSize() });
 const maskPaint = () => maskRequest('strokes applied', '/api/mask/refine', { mask: mt.mask, strokes: mt.strokes, method: 'paint' });
 function maskClear() {
   if (!mt.photo) return;
@@ -1325,6 +1327,7 @@ function endPointer(ev) {
     pushUndo();
     mt.strokes.push(d.stroke);
     maskInfo('Enter refines with GrabCut, P applies the strokes as painted');
+    if ($('mask-auto-refine').checked) maskRefine();
   }
   drawMask();
 }
