@@ -1344,7 +1344,7 @@ maskCanvas.addEventListener('wheel', (ev) => {
   drawMask();
 }, { passive: false });
 
-// Keys while the mask tool is shown; true when the key was the tool's.
+// Keys while the mask tool is shown; true when the key was the tool's (or is ignored there).
 function maskKey(ev) {
   if (!maskVisible()) return false;
   const k = ev.key.toLowerCase();
@@ -1354,7 +1354,7 @@ function maskKey(ev) {
   if (ev.target.closest && ev.target.closest('input, select, textarea')) return false;
   if (ctrl && (k === 'y' || (k === 'z' && ev.shiftKey))) return take(maskRedo);
   if (ctrl && k === 'z') return take(maskUndo);
-  if (ctrl || ev.altKey) return false;
+  if (ctrl || ev.altKey) return true;
   if (k === 'b') return take(() => setTool('box'));
   if (k === 'a') return take(() => setTool('add'));
   if (k === 'r') return take(() => setTool('remove'));
@@ -1365,7 +1365,8 @@ function maskKey(ev) {
   if (k === 'f') return take(fitPhoto);
   if (k === '[' || k === ']') return take(() => setBrush(brushRadius() * (k === ']' ? 1.25 : 0.8) + (k === ']' ? 1 : -1)));
   if (k === 'escape') return take(() => { mt.drag = null; drawMask(); });
-  return false;
+  // The skeleton editor's keys do nothing while the photo is shown; help and M still work.
+  return !(k === 'h' || k === '?' || k === 'm');
 }
 
 $('mask-toggle').onclick = (ev) => { ev.preventDefault(); showMaskView(!maskVisible()); if (maskVisible() && !mt.img && $('mask-photo').value) reportErrors(openMaskTool($('mask-photo').value)); };
