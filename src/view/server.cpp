@@ -242,7 +242,7 @@ struct ViewServer::Impl {
   std::map<std::string, std::string> converted_meshes;  // name -> .glb in cache_dir
   std::map<std::string, std::shared_ptr<std::vector<float>>> errors;  // "cloud|mesh"
 
-  // The mask tool: decoded photos (a few, by name), one mask computation at a time (GrabCut
+  // The mask tool: decoded photos (at most two, by name), one mask computation at a time (GrabCut
   // holds the photo, its working copy and several masks: bounded memory on a small machine).
   std::map<std::string, std::shared_ptr<const RgbImage>> photos;
   std::mutex mask_mutex;
@@ -378,7 +378,7 @@ struct ViewServer::Impl {
     return errors.emplace(key, out).first->second;
   }
 
-  // A photo for the mask tool, decoded once (a few are cached by name).
+  // A photo for the mask tool, decoded once (at most two are cached by name).
   std::shared_ptr<const RgbImage> photo(const std::string& name);
   // The mask sent as body[key] (base64 PNG), the photo's size; empty when absent or null.
   Mask request_mask(const nlohmann::json& body, const char* key, const RgbImage& photo);
@@ -514,7 +514,7 @@ namespace {
 // Photos above this many pixels are refused: the tool holds the photo (3 bytes a pixel), several
 // masks and their PNGs at full size.
 constexpr std::size_t kMaxMaskToolPixels = 50'000'000;
-constexpr std::size_t kPhotoCacheSize = 4;
+constexpr std::size_t kPhotoCacheSize = 2;  // decoded photos kept (at most ~300 MB at the pixel limit)
 // Strokes: at most this many points in one request, brush radius in pixels within these limits,
 // and at most this many pixel tests when drawing them (about half a second).
 constexpr std::size_t kMaxStrokePoints = 50'000;
