@@ -33,6 +33,84 @@ double mask_iou(const Mask& a, const Mask& b) {
   return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
 }
 
+namespace {
+
+std::uint32_t big_endian(const std::uint8_t* p, int bytes) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | p[i];
+  return v;
+}
+
+// Turns interleaved pixels upright by an EXIF orientation (TIFF 6.0 / Exif 2.3 tag 0x0112):
+// for each display pixel, the stored pixel it shows.
+std::vector<std::uint8_t> orient(const std::vector<std::uint8_t>& px, int& width, int& height, int channels, int o) {
+  const int W = width, H = height;
+  const bool swap = o >= 5;
+  const int dw = swap ? H : W, dh = swap ? W : H;
+  std::vector<std::uint8_t> out(px.size());
+  const auto c = static_cast<std::size_t>(channels);
+  for (int dy = 0; dy < dh; ++dy)
+    for (int dx = 0; dx < dw; ++dx) {
+      int sx = dx, sy = dy;
+      switch (o) {
+        case 2: sx = W - 1 - dx; break;
+        case 3: sx = W - 1 - dx; sy = H - 1 - dy; break;
+        case 4: sy = H - 1 - dy; break;
+        case 5: sx = dy; sy = dx; break;
+        case 6: sx = dy; sy = H - 1 - dx; break;
+        case 7: sx = W - 1 - dy; sy = H - 1 - dx; break;
+        case 8: sx = W - 1 - dy; sy = dx; break;
+        default: break;
+      }
+      const std::size_t from = (static_cast<std::size_t>(sy) * static_cast<std::size_t>(W) + static_cast<std::size_t>(sx)) * c;
+      const std::size_t to = (static_cast<std::size_t>(dy) * static_cast<std::size_t>(dw) + static_cast<std::size_t>(dx)) * c;
+      std::memcpy(&out[to], &px[from], c);
+    }
+  width = dw;
+  height = dh;
+  return out;
+}
+
+}  // namespace
+
+int exif_orientation(const std::vector<std::uint8_t>& b) {
+  if (b.size() < 4 || b[0] != 0xff || b[1] != 0xd8) return 1;
+  for (std::size_t i = 2; i + 4 <= b.size();) {
+    if (b[i] != 0xff) return 1;
+    const std::uint8_t marker = b[i + 1];
+    if (marker == 0xda || marker == 0xd9) return 1;  // image data: no more headers
+    const std::size_t length = big_endian(b.data() + i + 2, 2);
+    if (length < 2 || i + 2 + length > b.size()) return 1;
+    const std::uint8_t* seg = b.data() + i + 4;
+    const std::size_t n = length - 2;
+    if (marker == 0xe1 && n >= 14 && std::memcmp(seg, "Exif\0\0", 6) == 0) {
+      const std::uint8_t* t = seg + 6;
+      const std::size_t tn = n - 6;
+      const bool little = t[0] == 'I' && t[1] == 'I';
+      if (!little && !(t[0] == 'M' && t[1] == 'M')) return 1;
+      auto u16 = [&](std::size_t at) -> std::uint32_t {
+        return little ? t[at] | (t[at + 1] << 8) : (t[at] << 8) | t[at + 1];
+      };
+      auto u32 = [&](std::size_t at) -> std::uint32_t {
+        return little ? u16(at) | (u16(at + 2) << 16) : (u16(at) << 16) | u16(at + 2);
+      };
+      const std::size_t ifd = u32(4);
+      if (ifd + 2 > tn) return 1;
+      const std::size_t entries = u16(ifd);
+      for (std::size_t e = 0; e < entries && ifd + 2 + 12 * (e + 1) <= tn; ++e) {
+        const std::size_t at = ifd + 2 + 12 * e;
+        if (u16(at) == 0x0112) {
+          const std::uint32_t v = u16(at + 8);
+          return v >= 1 && v <= 8 ? static_cast<int>(v) : 1;
+        }
+      }
+      return 1;
+    }
+    i += 2 + length;
+  }
+  return 1;
+}
+
 LoadedImage load_image(const std::string& path) {
   const std::vector<std::uint8_t> bytes = read_file_bytes(path);
   if (bytes.empty()) throw InputError(path, "empty file, not an image");
@@ -71,6 +149,12 @@ LoadedImage load_image(const std::string& path) {
     if (!p || w != width || h != height || c != channels)
       throw InputError(path, std::string("cannot decode the image: ") + stbi_failure_reason());
     std::memcpy(pixels.data(), p.get(), pixels.size());
+  }
+  // Phones store photos sideways with an EXIF tag; every viewer (and the browser) shows them
+  // upright, so the tree is found, and masks are drawn, in that upright frame.
+  if (jpeg) {
+    out.orientation = exif_orientation(bytes);
+    if (out.orientation != 1) pixels = orient(pixels, width, height, channels, out.orientation);
   }
   const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   out.rgb.width = width;

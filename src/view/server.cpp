@@ -607,46 +607,6 @@ std::optional<std::pair<std::uint32_t, std::uint32_t>> image_size(const std::vec
   return std::nullopt;
 }
 
-// The EXIF orientation (1-8) of a JPEG, 1 when it has none. Browsers draw photos turned by it;
-// the decoder behind the server does not, so the page turns them back (mask pixels must match).
-int exif_orientation(const std::vector<std::uint8_t>& b) {
-  if (b.size() < 4 || b[0] != 0xff || b[1] != 0xd8) return 1;
-  for (std::size_t i = 2; i + 4 <= b.size();) {
-    if (b[i] != 0xff) return 1;
-    const std::uint8_t marker = b[i + 1];
-    if (marker == 0xda || marker == 0xd9) return 1;  // image data: no more headers
-    const std::size_t length = big_endian(b.data() + i + 2, 2);
-    if (length < 2 || i + 2 + length > b.size()) return 1;
-    const std::uint8_t* seg = b.data() + i + 4;
-    const std::size_t n = length - 2;
-    if (marker == 0xe1 && n >= 14 && std::memcmp(seg, "Exif\0\0", 6) == 0) {
-      const std::uint8_t* t = seg + 6;
-      const std::size_t tn = n - 6;
-      const bool little = t[0] == 'I' && t[1] == 'I';
-      if (!little && !(t[0] == 'M' && t[1] == 'M')) return 1;
-      auto u16 = [&](std::size_t at) -> std::uint32_t {
-        return little ? t[at] | (t[at + 1] << 8) : (t[at] << 8) | t[at + 1];
-      };
-      auto u32 = [&](std::size_t at) -> std::uint32_t {
-        return little ? u16(at) | (u16(at + 2) << 16) : (u16(at) << 16) | u16(at + 2);
-      };
-      const std::size_t ifd = u32(4);
-      if (ifd + 2 > tn) return 1;
-      const std::size_t entries = u16(ifd);
-      for (std::size_t e = 0; e < entries && ifd + 2 + 12 * (e + 1) <= tn; ++e) {
-        const std::size_t at = ifd + 2 + 12 * e;
-        if (u16(at) == 0x0112) {
-          const std::uint32_t v = u16(at + 8);
-          return v >= 1 && v <= 8 ? static_cast<int>(v) : 1;
-        }
-      }
-      return 1;
-    }
-    i += 2 + length;
-  }
-  return 1;
-}
-
 // Refuses an image too large for the mask tool, from its header.
 void check_mask_tool_size(const std::string& name, const std::vector<std::uint8_t>& bytes) {
   const auto size = image_size(bytes);
@@ -817,8 +777,9 @@ void ViewServer::Impl::mask_routes(const std::function<httplib::Server::Handler(
   // Every answer: {"mask": base64 PNG (255 tree, 0 background) at the photo's size, "width",
   // "height", "pixels" (tree pixels), "seconds", "warnings"}. The work is short (GrabCut on a
   // 640 px copy): it runs in the request, one at a time.
-  // Opening a photo: its size as the server decodes it and the EXIF orientation the browser
-  // applies when drawing it; decodes (and caches) it for the requests that follow.
+  // Opening a photo: its size as the server decodes it, already turned upright by its EXIF
+  // orientation as browsers draw it ("orientation" is what the page still has to undo: 1;
+  // "exif_orientation" the tag that was applied); decodes (and caches) it for the requests that follow.
   http.Post("/api/mask/open", wrap([this](const Request& req, Response& res) {
               const nlohmann::json body = parse_object(req);
               const std::string name = need_string(body, "photo");
@@ -827,7 +788,8 @@ void ViewServer::Impl::mask_routes(const std::function<httplib::Server::Handler(
               send_json(res, {{"photo", name},
                               {"width", img->width},
                               {"height", img->height},
-                              {"orientation", exif_orientation(read_file_bytes(f.path))}});
+                              {"orientation", 1},
+                              {"exif_orientation", exif_orientation(read_file_bytes(f.path))}});
             }));
   http.Post("/api/mask/auto", wrap([this](const Request& req, Response& res) {
               const nlohmann::json body = parse_object(req);

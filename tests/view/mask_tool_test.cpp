@@ -176,9 +176,10 @@ TEST_F(ViewMaskTool, OpenGivesTheDecodedSizeAndTheExifOrientation) {
     ASSERT_EQ(up->status, 200) << up->body;
     const Answer t = post("/api/mask/open", {{"photo", name}});
     ASSERT_EQ(t.status, 200) << t.body.dump();
-    EXPECT_EQ(t.body["width"], 320);  // as stored, not turned
-    EXPECT_EQ(t.body["height"], 240);
-    EXPECT_EQ(t.body["orientation"], 6) << name;
+    EXPECT_EQ(t.body["width"], 240);  // turned upright by the decoder, as the browser shows it
+    EXPECT_EQ(t.body["height"], 320);
+    EXPECT_EQ(t.body["orientation"], 1) << name;  // nothing left for the page to undo
+    EXPECT_EQ(t.body["exif_orientation"], 6) << name;
   }
   // A corrupt JPEG: 422, and the server keeps serving.
   std::string broken(reinterpret_cast<const char*>(jpeg.data()), 600);

@@ -45,9 +45,13 @@ struct LoadedImage {
   bool has_transparency = false;  // an alpha channel with at least one pixel below opaque
   Mask alpha;              // when has_transparency: alpha >= 50 % -> 255
   bool looks_like_mask = false;   // every pixel (near) black or white
+  int orientation = 1;            // the JPEG's EXIF orientation (1-8), applied: pixels are upright
 };
 
-// Reads PNG (8/16 bit), JPEG (baseline and progressive), BMP, TGA, GIF and PNM (stb_image). Throws IoError when the file
+// The EXIF orientation tag (1-8) of a JPEG file's bytes; 1 when there is none or it is unreadable.
+int exif_orientation(const std::vector<std::uint8_t>& jpeg_bytes);
+
+// Reads PNG (8/16 bit), JPEG (baseline and progressive; turned upright by its EXIF orientation), BMP, TGA, GIF and PNM (stb_image). Throws IoError when the file
 // cannot be read and InputError when it is not a decodable image (corrupt or truncated).
 LoadedImage load_image(const std::string& path);
 

@@ -1171,8 +1171,9 @@ async function blobToBase64(blob) {
 }
 
 // The photo as the server decodes it: browsers turn JPEGs by their EXIF orientation when
-// drawing, the server does not, so the page draws the turned image back into the stored pixel
-// order (masks and coordinates are in that order). Orientations: 2 mirror, 3 half turn,
+// drawing, and so does the server's decoder (it answers orientation 1); should a server answer
+// another orientation, the page draws the turned image back into the server's pixel order
+// (masks and coordinates are in that order). Orientations: 2 mirror, 3 half turn,
 // 4 flip, 5 transpose, 6 quarter turn clockwise, 7 transverse, 8 quarter turn anticlockwise.
 function unorient(shown, info) {
   const rw = info.width, rh = info.height, o = info.orientation || 1;
