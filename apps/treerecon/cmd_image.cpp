@@ -2,6 +2,7 @@
 #include <filesystem>
 
 #include "grow_common.h"
+#include "mask_common.h"
 #include "treerecon/image/mask.h"
 #include "treerecon/sdf/volume.h"
 
@@ -14,18 +15,25 @@ const bool registered = register_command(
       auto input = std::make_shared<std::string>();
       auto height = std::make_shared<double>(10.0);
       auto force_mask = std::make_shared<bool>(false);
+      auto mask_args = std::make_shared<MaskArgs>();
+      auto mask_out = std::make_shared<std::string>();
       sub.add_option("input", *input, "Photo (JPEG/PNG) or black-and-white mask PNG (white = tree)")->required();
       add_grow_options(sub, *a);
       sub.add_option("--height", *height, "Tree height in metres")->check(CLI::PositiveNumber)->default_val(10.0);
       sub.add_option("--volume-out", a->volume_out, "Also write the bounding volume (VOLUME.json)");
       sub.add_flag("--mask", *force_mask, "Treat INPUT as a mask (grey levels >= 50 % are tree)");
-      return [a, input, height, force_mask](Context& ctx) {
+      add_mask_options(sub, *mask_args);
+      sub.add_option("--mask-out", *mask_out, "Write the cleaned silhouette mask (PNG)");
+      return [a, input, height, force_mask, mask_args, mask_out](Context& ctx) {
         check_grow_outputs(*a);
         ctx.progress.begin("image: silhouette");
         MaskOptions mo;
         mo.force_mask = *force_mask;
+        apply_mask_options(*mask_args, mo);
         MaskResult mr = extract_mask(*input, mo, &ctx.report);
         for (const auto& w : mr.warnings) ctx.progress.warn(*input + ": " + w);
+        report_mask_confidence(mr, *input, ctx);
+        if (!mask_out->empty()) write_png(*mask_out, mr.mask);
         ctx.progress.begin("image: volume");
         VolumeOptions vo;
         vo.height_m = *height;

@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "command.h"
+#include "mask_common.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/image/mask.h"
@@ -29,6 +30,7 @@ struct VolumeArgs {
   bool force_mask = false;
   int mesh_resolution = 160;
   std::string preview_size = "512x512";
+  MaskArgs mask;
 };
 
 PrimitiveKind parse_kind(const std::string& s) {
@@ -78,6 +80,7 @@ const bool registered = register_command(
           ->check(CLI::Range(0.0, 0.5))
           ->default_val(0.0);
       sub.add_flag("--mask", a->force_mask, "Treat INPUT as a mask (grey levels >= 50 % are tree)");
+      add_mask_options(sub, a->mask);
       return [a](Context& ctx) {
         const PrimitiveKind kind = parse_kind(a->primitive);
         const double step = parse_step(a->step);
@@ -93,8 +96,10 @@ const bool registered = register_command(
         ctx.progress.begin("volume: silhouette");
         MaskOptions mo;
         mo.force_mask = a->force_mask;
+        apply_mask_options(a->mask, mo);
         MaskResult mr = extract_mask(a->input, mo, &ctx.report);
         for (const auto& w : mr.warnings) ctx.progress.warn(a->input + ": " + w);
+        report_mask_confidence(mr, a->input, ctx);
         ctx.progress.begin("volume: primitives");
         VolumeOptions vo;
         vo.height_m = a->height;

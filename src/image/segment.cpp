@@ -1,0 +1,506 @@
+// Automatic tree masks from ordinary photos: sky model, horizon, candidate trees, trunk below the
+// horizon, GrabCut (Rother, Kolmogorov and Blake 2004), and a confidence for the result.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "treerecon/core/error.h"
+#include "treerecon/image/grabcut.h"
+#include "treerecon/image/mask.h"
+
+namespace treerecon {
+
+namespace {
+
+// All thresholds are in CIE Lab units (L in [0, 100]) at the working resolution.
+constexpr int kTextureWindow = 5;           // px: window of the local standard deviation of L
+constexpr float kSkySeedTexture = 1.5f;     // L std: skies and clouds are smooth, leaves and twigs are not
+constexpr float kSkyTexture = 4.0f;         // L std: above this a pixel is never sky
+constexpr double kMinSkySeedFrac = 0.002;   // of the photo: smaller smooth patches are not sky seeds
+constexpr double kNoSkyFrac = 0.03;         // of the photo: less sky seed than this -> no usable sky
+constexpr int kSkyClusters = 4;             // blue, cloud, haze, glow: a sky is several colours
+constexpr int kSkySamples = 6000;           // pixels of the sky seeds used for the clusters
+constexpr float kSkyDistance = 3.0f;        // Mahalanobis distance to the nearest sky cluster
+constexpr float kSkySureDistance = 1.5f;    // ... below this (and smooth) the pixel is sky for sure
+constexpr float kTreeSureDistance = 6.0f;   // ... above this a candidate pixel is tree for sure
+constexpr std::array<float, 3> kSkySigmaFloor = {1.5f, 1.0f, 1.0f};
+constexpr int kHorizonBins = 24;            // column bins of the horizon estimate
+constexpr double kJoinFrac = 0.02;          // of the height: closing that joins twigs into one crown
+constexpr double kMinCandidateFrac = 0.003; // of the photo: smaller components are not trees
+constexpr double kMinCandidateHeight = 1.0 / 12.0;  // of the photo height
+constexpr double kRivalAreaFrac = 0.2;      // candidates smaller than this share of the largest are not picked
+constexpr double kLowColumnFrac = 0.3;      // columns whose object rises less than this share of the tree
+                                            // height above the horizon are a forest line, hedge or fence
+constexpr double kTrunkSearchFrac = 0.15;   // lowest share of the tree where the trunk column is sought
+constexpr double kTrunkGapFrac = 0.02;      // of the height: a gap this long ends the trunk below the horizon
+constexpr double kTrunkCoverage = 0.3;      // share of the trunk strip's width that must be tree to continue
+constexpr double kRoiMarginFrac = 0.125;
+constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
+
+int odd(double v) {
+  int k = std::max(1, static_cast<int>(std::lround(v)));
+  return k % 2 == 0 ? k + 1 : k;
+}
+
+Mask to_mask(const cv::Mat& m) {
+  Mask out(m.cols, m.rows);
+  for (int y = 0; y < m.rows; ++y) {
+    const std::uint8_t* row = m.ptr<std::uint8_t>(y);
+    for (int x = 0; x < m.cols; ++x) out.set(x, y, row[x] != 0);
+  }
+  return out;
+}
+
+// Deterministic k-means (Lloyd) on Lab samples, seeded at evenly spaced L quantiles.
+struct Cluster {
+  cv::Vec3f mean, sigma;
+};
+
+std::vector<Cluster> cluster_sky(const std::vector<cv::Vec3f>& samples, int k) {
+  std::vector<cv::Vec3f> sorted = samples;
+  std::sort(sorted.begin(), sorted.end(), [](const cv::Vec3f& a, const cv::Vec3f& b) { return a[0] < b[0]; });
+  std::vector<cv::Vec3f> centres(static_cast<std::size_t>(k));
+  for (int i = 0; i < k; ++i) centres[static_cast<std::size_t>(i)] = sorted[(sorted.size() * (2 * i + 1)) / (2 * k)];
+  std::vector<int> label(samples.size(), 0);
+  for (int it = 0; it < 10; ++it) {
+    for (std::size_t s = 0; s < samples.size(); ++s) {
+      float best = 1e30f;
+      for (int i = 0; i < k; ++i) {
+        const cv::Vec3f d = samples[s] - centres[static_cast<std::size_t>(i)];
+        const float d2 = d.dot(d);
+        if (d2 < best) best = d2, label[s] = i;
+      }
+    }
+    std::vector<cv::Vec3d> sum(static_cast<std::size_t>(k), cv::Vec3d(0, 0, 0));
+    std::vector<int> n(static_cast<std::size_t>(k), 0);
+    for (std::size_t s = 0; s < samples.size(); ++s) {
+      sum[static_cast<std::size_t>(label[s])] += cv::Vec3d(samples[s]);
+      ++n[static_cast<std::size_t>(label[s])];
+    }
+    for (int i = 0; i < k; ++i)
+      if (n[static_cast<std::size_t>(i)] > 0) centres[static_cast<std::size_t>(i)] = cv::Vec3f(sum[static_cast<std::size_t>(i)] / n[static_cast<std::size_t>(i)]);
+  }
+  std::vector<Cluster> out;
+  for (int i = 0; i < k; ++i) {
+    cv::Vec3d var(0, 0, 0);
+    int n = 0;
+    for (std::size_t s = 0; s < samples.size(); ++s)
+      if (label[s] == i) {
+        const cv::Vec3f d = samples[s] - centres[static_cast<std::size_t>(i)];
+        var += cv::Vec3d(d[0] * d[0], d[1] * d[1], d[2] * d[2]);
+        ++n;
+      }
+    if (n < 10) continue;
+    Cluster c;
+    c.mean = centres[static_cast<std::size_t>(i)];
+    for (int ch = 0; ch < 3; ++ch) c.sigma[ch] = std::max(kSkySigmaFloor[static_cast<std::size_t>(ch)], static_cast<float>(std::sqrt(var[ch] / n)));
+    out.push_back(c);
+  }
+  return out;
+}
+
+std::string no_sky_error() {
+  return "no tree found: no smooth sky along the top or sides of the photo to separate the tree from; "
+         "give --box X0,Y0,X1,Y1 around the tree or --pick X,Y on it, or draw a mask in `treerecon view PHOTO`";
+}
+
+}  // namespace
+
+PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string& source, const MaskOptions& options,
+                                       std::vector<std::string>& warnings) {
+  if (photo.width < 16 || photo.height < 16)
+    throw InputError(source, "the photo is too small (" + std::to_string(photo.width) + "x" + std::to_string(photo.height) +
+                                 "); need at least 16x16 pixels");
+  PhotoSegmentation result;
+  if (options.box) {
+    // The user's box: GrabCut inside it, nothing automatic to judge.
+    result.mask = mask_from_box(photo, *options.box, source);
+    result.confidence = 1.0;
+    result.candidates = 1;
+    return result;
+  }
+  const cv::Mat full(photo.height, photo.width, CV_8UC3, const_cast<std::uint8_t*>(photo.pixels.data()));
+  const double s = std::min(1.0, static_cast<double>(options.work_size) / std::max(photo.width, photo.height));
+  cv::Mat small;
+  if (s < 1.0)
+    cv::resize(full, small, cv::Size(std::max(16, static_cast<int>(std::lround(photo.width * s))),
+                                     std::max(16, static_cast<int>(std::lround(photo.height * s)))), 0, 0, cv::INTER_AREA);
+  else
+    small = full.clone();
+  cv::GaussianBlur(small, small, cv::Size(3, 3), 0);
+  const int W = small.cols, H = small.rows;
+  const double area = static_cast<double>(W) * H;
+  cv::Mat lab;
+  small.convertTo(lab, CV_32FC3, 1.0 / 255.0);
+  cv::cvtColor(lab, lab, cv::COLOR_RGB2Lab);
+
+  // --- Texture: local standard deviation of L. Sky and clouds are smooth; leaves, bark and twigs
+  // are not. This is what separates a grey crown from a grey sky when hue does not.
+  cv::Mat L, mean, mean2, tex;
+  cv::extractChannel(lab, L, 0);
+  cv::boxFilter(L, mean, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
+  cv::boxFilter(L.mul(L), mean2, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
+  cv::sqrt(cv::max(mean2 - mean.mul(mean), 0.0), tex);
+
+  // --- Sky seeds: smooth regions touching the top edge, or a side edge in the upper half (a crown
+  // cut by the top of the frame still has sky beside it).
+  cv::Mat smooth = tex < kSkySeedTexture;
+  cv::Mat labels, stats, centroids;
+  int n = cv::connectedComponentsWithStats(smooth, labels, stats, centroids, 4, CV_32S);
+  std::vector<char> seed_label(static_cast<std::size_t>(n), 0);
+  for (int x = 0; x < W; ++x) seed_label[static_cast<std::size_t>(labels.at<int>(0, x))] = 1;
+  for (int y = 0; y < H / 2; ++y) {
+    seed_label[static_cast<std::size_t>(labels.at<int>(y, 0))] = 1;
+    seed_label[static_cast<std::size_t>(labels.at<int>(y, W - 1))] = 1;
+  }
+  seed_label[0] = 0;
+  std::size_t seed_count = 0;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < kMinSkySeedFrac * area) seed_label[static_cast<std::size_t>(i)] = 0;
+    if (seed_label[static_cast<std::size_t>(i)]) seed_count += static_cast<std::size_t>(stats.at<int>(i, cv::CC_STAT_AREA));
+  }
+  // Label 0 is the textured background of connectedComponents: never a seed.
+  if (seed_count < kNoSkyFrac * area) throw InputError(source, no_sky_error());
+  cv::Mat seeds(H, W, CV_8U, cv::Scalar(0));
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (smooth.at<std::uint8_t>(y, x) && seed_label[static_cast<std::size_t>(labels.at<int>(y, x))]) seeds.at<std::uint8_t>(y, x) = 255;
+
+  // --- Sky colour model: clusters of the seeds' Lab colours (a sky is blue, cloud, haze and glow).
+  std::vector<cv::Vec3f> samples;
+  const std::size_t stride = std::max<std::size_t>(1, seed_count / kSkySamples);
+  std::size_t k = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (seeds.at<std::uint8_t>(y, x) && (k++ % stride) == 0) samples.push_back(lab.at<cv::Vec3f>(y, x));
+  const std::vector<Cluster> sky_model = cluster_sky(samples, kSkyClusters);
+  cv::Mat dist(H, W, CV_32F);
+  for (int y = 0; y < H; ++y) {
+    const cv::Vec3f* p = lab.ptr<cv::Vec3f>(y);
+    float* d = dist.ptr<float>(y);
+    for (int x = 0; x < W; ++x) {
+      float best = 1e30f;
+      for (const auto& c : sky_model) {
+        const float a = (p[x][0] - c.mean[0]) / c.sigma[0], b = (p[x][1] - c.mean[1]) / c.sigma[1],
+                    e = (p[x][2] - c.mean[2]) / c.sigma[2];
+        best = std::min(best, a * a + b * b + e * e);
+      }
+      d[x] = std::sqrt(best);
+    }
+  }
+  cv::Mat skylike = ((dist < kSkyDistance) & (tex < kSkyTexture)) | seeds;
+  // The sky is what of it connects to the seeds; sky-coloured roofs, water and snow below it do
+  // not define the horizon.
+  cv::Mat sky(H, W, CV_8U, cv::Scalar(0));
+  {
+    n = cv::connectedComponents(skylike, labels, 8, CV_32S);
+    std::vector<char> keep(static_cast<std::size_t>(n), 0);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (seeds.at<std::uint8_t>(y, x)) keep[static_cast<std::size_t>(labels.at<int>(y, x))] = 1;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (keep[static_cast<std::size_t>(labels.at<int>(y, x))] && skylike.at<std::uint8_t>(y, x)) sky.at<std::uint8_t>(y, x) = 255;
+  }
+
+  // --- Horizon: per column bin the lowest sky row; under a crown, where the sky is hidden, the
+  // level is the lower of the highest reaches on either side (a tree hides the horizon, it does
+  // not raise it).
+  std::vector<int> horizon(static_cast<std::size_t>(W), H);
+  {
+    const int bins = std::min(kHorizonBins, W);
+    std::vector<double> v(static_cast<std::size_t>(bins), -1);
+    for (int x = 0; x < W; ++x) {
+      int lowest = -1;
+      for (int y = H - 1; y >= 0; --y)
+        if (sky.at<std::uint8_t>(y, x)) {
+          lowest = y;
+          break;
+        }
+      auto& b = v[static_cast<std::size_t>(x * bins / W)];
+      b = std::max(b, static_cast<double>(lowest));
+    }
+    std::vector<double> left(v.size()), right(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) left[i] = std::max(v[i], i ? left[i - 1] : -1.0);
+    for (std::size_t i = v.size(); i-- > 0;) right[i] = std::max(v[i], i + 1 < v.size() ? right[i + 1] : -1.0);
+    std::vector<double> level(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) level[i] = std::max(v[i], std::min(left[i], right[i]));
+    for (int x = 0; x < W; ++x) {
+      const double f = (x + 0.5) * bins / W - 0.5;
+      const int i0 = std::clamp(static_cast<int>(std::floor(f)), 0, bins - 1), i1 = std::min(bins - 1, i0 + 1);
+      const double t = std::clamp(f - i0, 0.0, 1.0);
+      const double h = (1 - t) * level[static_cast<std::size_t>(i0)] + t * level[static_cast<std::size_t>(i1)];
+      horizon[static_cast<std::size_t>(x)] = std::clamp(static_cast<int>(std::lround(h)) + 1, 0, H);
+    }
+  }
+
+  // --- Candidate trees: not sky, above the horizon, twigs joined into crowns.
+  cv::Mat above(H, W, CV_8U, cv::Scalar(0));
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (!sky.at<std::uint8_t>(y, x) && y < horizon[static_cast<std::size_t>(x)]) above.at<std::uint8_t>(y, x) = 255;
+  const auto join = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(odd(kJoinFrac * H), odd(kJoinFrac * H)));
+  cv::Mat joined;
+  cv::morphologyEx(above, joined, cv::MORPH_CLOSE, join);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (y >= horizon[static_cast<std::size_t>(x)]) joined.at<std::uint8_t>(y, x) = 0;
+  n = cv::connectedComponentsWithStats(joined, labels, stats, centroids, 8, CV_32S);
+  std::vector<int> cands;
+  int largest = 0;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < kMinCandidateFrac * area || stats.at<int>(i, cv::CC_STAT_HEIGHT) < kMinCandidateHeight * H) continue;
+    cands.push_back(i);
+    largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  }
+  if (cands.empty())
+    throw InputError(source, "no tree found: nothing large enough stands out against the sky; give --box X0,Y0,X1,Y1 around "
+                             "the tree or --pick X,Y on it, or draw a mask in `treerecon view PHOTO`");
+  const auto box_distance = [&](int i, double px, double py) {
+    const double x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
+    const double x1 = x0 + stats.at<int>(i, cv::CC_STAT_WIDTH), y1 = y0 + stats.at<int>(i, cv::CC_STAT_HEIGHT);
+    const double dx = std::max({x0 - px, 0.0, px - x1}), dy = std::max({y0 - py, 0.0, py - y1});
+    return std::hypot(dx, dy);
+  };
+  int chosen = -1;
+  int rivals = 0;
+  if (options.pick) {
+    const double px = (*options.pick)[0] * s, py = (*options.pick)[1] * s;
+    if (px < 0 || py < 0 || px >= W || py >= H)
+      throw InputError(source, "--pick " + std::to_string((*options.pick)[0]) + "," + std::to_string((*options.pick)[1]) +
+                                   " is outside the " + std::to_string(photo.width) + " x " + std::to_string(photo.height) + " photo");
+    const int at = labels.at<int>(static_cast<int>(py), static_cast<int>(px));
+    if (at > 0 && std::find(cands.begin(), cands.end(), at) != cands.end()) {
+      chosen = at;
+    } else {
+      // Nearest candidate pixel to the pick.
+      double best = 1e30;
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const int l = labels.at<int>(y, x);
+          if (l <= 0 || std::find(cands.begin(), cands.end(), l) == cands.end()) continue;
+          const double d = std::hypot(x - px, y - py);
+          if (d < best) best = d, chosen = l;
+        }
+    }
+  } else {
+    // The tree nearest the centre among those of comparable size.
+    double best = 1e30;
+    for (int i : cands) {
+      if (stats.at<int>(i, cv::CC_STAT_AREA) < kRivalAreaFrac * largest) continue;
+      ++rivals;
+      const double d = box_distance(i, 0.5 * W, 0.5 * H);
+      if (d < best || (d == best && stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(chosen, cv::CC_STAT_AREA))) best = d, chosen = i;
+    }
+  }
+  result.candidates = static_cast<int>(cands.size());
+  cv::Mat tree = labels == chosen;
+  cv::Mat rival(H, W, CV_8U, cv::Scalar(0));
+  for (int i : cands)
+    if (i != chosen) rival.setTo(255, labels == i);
+  cv::Mat tree_raw = tree & above;
+  const cv::Rect tb = cv::boundingRect(tree);
+  const int tree_bottom = tb.y + tb.height - 1;
+  const int tree_h = tb.height;
+
+  // --- Crown columns: the contiguous run of columns where the object rises well above the
+  // horizon. Beyond it the candidate is a forest line, hedge, fence or building joined to the
+  // crown: left for GrabCut as probable background.
+  std::vector<int> top(static_cast<std::size_t>(W), H);
+  for (int x = tb.x; x < tb.x + tb.width; ++x)
+    for (int y = tb.y; y <= tree_bottom; ++y)
+      if (tree.at<std::uint8_t>(y, x)) {
+        top[static_cast<std::size_t>(x)] = y;
+        break;
+      }
+  const auto tall = [&](int x) {
+    return horizon[static_cast<std::size_t>(x)] - top[static_cast<std::size_t>(x)] >= kLowColumnFrac * tree_h;
+  };
+
+  // --- Trunk column: in the lowest part of the tree, the column with the most tree pixels
+  // (vertical continuity), then its width on the lowest row.
+  const int search_top = tree_bottom - std::max(2, static_cast<int>(kTrunkSearchFrac * tree_h));
+  int trunk_x = tb.x + tb.width / 2, trunk_w = 2;
+  {
+    std::vector<int> count(static_cast<std::size_t>(W), 0);
+    for (int y = std::max(0, search_top); y <= tree_bottom; ++y)
+      for (int x = tb.x; x < tb.x + tb.width; ++x)
+        if (tree_raw.at<std::uint8_t>(y, x)) ++count[static_cast<std::size_t>(x)];
+    int best = -1;
+    for (int x = tb.x + 1; x + 1 < tb.x + tb.width; ++x) {
+      const int c = count[static_cast<std::size_t>(x - 1)] + count[static_cast<std::size_t>(x)] + count[static_cast<std::size_t>(x + 1)];
+      if (c > best) best = c, trunk_x = x;
+    }
+    int yb = tree_bottom;
+    while (yb > search_top && !tree_raw.at<std::uint8_t>(yb, trunk_x)) --yb;
+    int l = trunk_x, r = trunk_x;
+    while (l > 0 && tree_raw.at<std::uint8_t>(yb, l - 1)) --l;
+    while (r + 1 < W && tree_raw.at<std::uint8_t>(yb, r + 1)) ++r;
+    trunk_w = std::clamp(r - l + 1, 2, std::max(2, tb.width / 5));
+  }
+  int crown_x0 = trunk_x, crown_x1 = trunk_x;
+  {
+    int x = std::clamp(trunk_x, tb.x, tb.x + tb.width - 1);
+    // Start from the tallest column next to the trunk if the trunk column itself is low.
+    crown_x0 = crown_x1 = x;
+    while (crown_x0 > tb.x && (tall(crown_x0 - 1) || crown_x0 - 1 >= trunk_x - trunk_w)) --crown_x0;
+    while (crown_x1 + 1 < tb.x + tb.width && (tall(crown_x1 + 1) || crown_x1 + 1 <= trunk_x + trunk_w)) ++crown_x1;
+  }
+
+  // --- GrabCut trimap. Sure sky and the ground outside the trunk strip are background; the
+  // candidate's clearly-not-sky pixels in the crown columns are tree; the trunk strip below the
+  // horizon, down to the bottom of the photo, is probably tree and GrabCut decides where it ends.
+  const int mx = std::max(4, static_cast<int>(kRoiMarginFrac * tb.width)), my = std::max(4, static_cast<int>(kRoiMarginFrac * tb.height));
+  const cv::Rect roi = cv::Rect(tb.x - mx, tb.y - my, tb.width + 2 * mx, H) & cv::Rect(0, 0, W, H);
+  const int strip_half = std::max(1, trunk_w / 2), margin_half = std::max(3, trunk_w * 3 / 2);
+  cv::Mat gc(H, W, CV_8U, cv::Scalar(cv::GC_BGD));
+  cv::Mat before(H, W, CV_8U, cv::Scalar(0));
+  for (int y = roi.y; y < roi.y + roi.height; ++y)
+    for (int x = roi.x; x < roi.x + roi.width; ++x) {
+      const float d = dist.at<float>(y, x);
+      const bool below = y >= horizon[static_cast<std::size_t>(x)] || y > tree_bottom;
+      const bool in_crown = x >= crown_x0 && x <= crown_x1;
+      const int dx = std::abs(x - trunk_x);
+      std::uint8_t v = cv::GC_PR_BGD;
+      if (below) {
+        if (y >= tree_bottom - 1 && dx <= strip_half) v = cv::GC_PR_FGD;
+        else if (dx <= margin_half) v = cv::GC_PR_BGD;
+        else v = cv::GC_BGD;
+      } else if (tree.at<std::uint8_t>(y, x)) {
+        if (!in_crown) v = cv::GC_PR_BGD;
+        else if (tree_raw.at<std::uint8_t>(y, x) && d > kTreeSureDistance) v = cv::GC_FGD;
+        else v = cv::GC_PR_FGD;
+      } else if (rival.at<std::uint8_t>(y, x)) {
+        v = cv::GC_BGD;  // another candidate: another tree or object
+      } else if (sky.at<std::uint8_t>(y, x) && d < kSkySureDistance && tex.at<float>(y, x) < kSkySeedTexture) {
+        v = cv::GC_BGD;
+      }
+      gc.at<std::uint8_t>(y, x) = v;
+      if (v == cv::GC_FGD || v == cv::GC_PR_FGD) before.at<std::uint8_t>(y, x) = 255;
+    }
+  if (options.grabcut_iterations > 0 && cv::countNonZero(gc == cv::GC_FGD) > 0) {
+    // GrabCut's graph cut dominates the time: it runs at half the working size at most, and its
+    // decision on the probable pixels is scaled back (the sure ones stay as they are).
+    const double g = std::min(1.0, static_cast<double>(kGrabCutSize) / std::max(roi.width, roi.height));
+    cv::Mat img_g, gc_g;
+    if (g < 1.0) {
+      const cv::Size sz(std::max(2, static_cast<int>(std::lround(roi.width * g))), std::max(2, static_cast<int>(std::lround(roi.height * g))));
+      cv::resize(small(roi), img_g, sz, 0, 0, cv::INTER_AREA);
+      cv::resize(gc(roi), gc_g, sz, 0, 0, cv::INTER_NEAREST);
+    } else {
+      img_g = small(roi).clone();
+      gc_g = gc(roi).clone();
+    }
+    cv::Mat bgd, fgd;
+    try {
+      cv::grabCut(img_g, gc_g, cv::Rect(), bgd, fgd, options.grabcut_iterations, cv::GC_INIT_WITH_MASK);
+      cv::Mat back;
+      cv::resize(gc_g, back, roi.size(), 0, 0, cv::INTER_NEAREST);
+      cv::Mat sub = gc(roi);
+      for (int y = 0; y < sub.rows; ++y)
+        for (int x = 0; x < sub.cols; ++x) {
+          std::uint8_t& v = sub.at<std::uint8_t>(y, x);
+          if (v == cv::GC_PR_FGD || v == cv::GC_PR_BGD) {
+            const std::uint8_t b = back.at<std::uint8_t>(y, x);
+            v = (b == cv::GC_FGD || b == cv::GC_PR_FGD) ? cv::GC_PR_FGD : cv::GC_PR_BGD;
+          }
+        }
+    } catch (const cv::Exception&) {
+      // Degenerate colour models (a single colour): keep the trimap's decision.
+    }
+  }
+  cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
+  // The trunk below the horizon ends at the first gap in the strip.
+  {
+    const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
+    int run = 0, end = H;
+    for (int y = tree_bottom; y < H; ++y) {
+      int c = 0;
+      for (int x = std::max(0, trunk_x - strip_half); x <= std::min(W - 1, trunk_x + strip_half); ++x) c += fg.at<std::uint8_t>(y, x) ? 1 : 0;
+      if (c < kTrunkCoverage * (2 * strip_half + 1)) {
+        if (++run >= gap) {
+          end = y - run + 1;
+          break;
+        }
+      } else {
+        run = 0;
+      }
+    }
+    for (int y = end; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (y >= horizon[static_cast<std::size_t>(x)] || y > tree_bottom) fg.at<std::uint8_t>(y, x) = 0;
+  }
+  cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, join);
+  // Keep the component holding the most sure-tree pixels.
+  {
+    cv::Mat l2;
+    const int n2 = cv::connectedComponents(fg, l2, 8, CV_32S);
+    std::vector<int> votes(static_cast<std::size_t>(n2), 0);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (before.at<std::uint8_t>(y, x) && fg.at<std::uint8_t>(y, x)) ++votes[static_cast<std::size_t>(l2.at<int>(y, x))];
+    votes[0] = 0;
+    const int best = static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+    fg = (l2 == best) & (best > 0 ? 255 : 0);
+  }
+  if (cv::countNonZero(fg) == 0) fg = before.clone();
+
+  // --- Confidence in [0, 1]: the product of what makes an automatic mask doubtful.
+  //  * agreement: IoU of the colour/texture candidate with GrabCut's result (a large change means
+  //    the colour models do not separate tree and background well);
+  //  * separation: share of the mask's pixels far from every sky colour (grey crowns on grey skies);
+  //  * ground: the tree reaches the horizon or the bottom of the photo (else it may be a blob of crown);
+  //  * frame: each side other than the bottom that the mask touches (the tree is cut, or it is a
+  //    forest line or wall running off the photo);
+  //  * rivals: other candidates of comparable size, when the tree was chosen automatically.
+  {
+    const double inter = cv::countNonZero(fg & before), uni = cv::countNonZero(fg | before);
+    const double agreement = uni > 0 ? inter / uni : 0;
+    int clear = 0, total = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (fg.at<std::uint8_t>(y, x)) {
+          ++total;
+          clear += dist.at<float>(y, x) > kSkyDistance * 2 ? 1 : 0;
+        }
+    const double separation = total > 0 ? static_cast<double>(clear) / total : 0;
+    const cv::Rect fb = cv::boundingRect(fg);
+    const int fbottom = fb.y + fb.height - 1;
+    const int hx = horizon[static_cast<std::size_t>(std::clamp(trunk_x, 0, W - 1))];
+    const bool grounded = fbottom >= std::min(hx, H - 1) - std::max(2, H / 50);
+    int sides = 0;
+    sides += fb.x <= 0 ? 1 : 0;
+    sides += fb.x + fb.width >= W ? 1 : 0;
+    sides += fb.y <= 0 ? 1 : 0;
+    double c = std::clamp((agreement - 0.3) / 0.5, 0.0, 1.0);
+    c *= std::clamp(separation / 0.7, 0.0, 1.0);
+    c *= grounded ? 1.0 : 0.6;
+    c *= std::pow(0.8, sides);
+    if (!options.pick && rivals > 1) c *= 0.85;
+    result.confidence = std::clamp(c, 0.0, 1.0);
+  }
+  if (!options.pick && rivals > 1)
+    warnings.push_back("took the tree nearest the centre of " + std::to_string(rivals) +
+                       " candidates; --pick X,Y chooses another");
+
+  cv::Mat up;
+  if (s < 1.0) {
+    cv::resize(fg, up, full.size(), 0, 0, cv::INTER_LINEAR);
+    cv::threshold(up, up, 127, 255, cv::THRESH_BINARY);
+  } else {
+    up = fg;
+  }
+  result.mask = to_mask(up);
+  return result;
+}
+
+Mask segment_photo(const RgbImage& photo, const std::string& source, const MaskOptions& options,
+                   std::vector<std::string>& warnings) {
+  return segment_photo_scored(photo, source, options, warnings).mask;
+}
+
+}  // namespace treerecon
