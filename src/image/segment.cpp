@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <cstdlib>  // DEBUG-REMOVE
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -28,13 +29,18 @@ constexpr float kSkyDistance = 3.0f;        // Mahalanobis distance to the neare
 constexpr float kSkySureDistance = 1.5f;    // ... below this (and smooth) the pixel is sky for sure
 constexpr float kTreeSureDistance = 6.0f;   // ... above this a candidate pixel is tree for sure
 constexpr std::array<float, 3> kSkySigmaFloor = {1.5f, 1.0f, 1.0f};
-constexpr int kHorizonBins = 24;            // column bins of the horizon estimate
+constexpr double kHorizonSlope = 0.08;      // rows per column the hidden ground line may rise
+constexpr float kCloudMinL = 70.0f;         // bright, grey and smooth pixels joined to the sky are clouds
+constexpr float kCloudChroma = 10.0f;       // |a|: neither green nor red
+constexpr float kCloudYellow = 8.0f;        // b: white or bluish, not yellow
 constexpr double kJoinFrac = 0.02;          // of the height: closing that joins twigs into one crown
 constexpr double kMinCandidateFrac = 0.003; // of the photo: smaller components are not trees
 constexpr double kMinCandidateHeight = 1.0 / 12.0;  // of the photo height
 constexpr double kRivalAreaFrac = 0.2;      // candidates smaller than this share of the largest are not picked
 constexpr double kLowColumnFrac = 0.3;      // columns whose object rises less than this share of the tree
                                             // height above the horizon are a forest line, hedge or fence
+constexpr double kForestMaxFrac = 0.5;      // a side object lower than this share of the tree is a forest line
+constexpr double kForestMargin = 0.05;      // of the tree height: the crown rises this much above it
 constexpr double kTrunkSearchFrac = 0.15;   // lowest share of the tree where the trunk column is sought
 constexpr double kTrunkGapFrac = 0.02;      // of the height: a gap this long ends the trunk below the horizon
 constexpr double kTrunkCoverage = 0.3;      // share of the trunk strip's width that must be tree to continue
@@ -193,6 +199,12 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     }
   }
   cv::Mat skylike = ((dist < kSkyDistance) & (tex < kSkyTexture)) | seeds;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const cv::Vec3f& p = lab.at<cv::Vec3f>(y, x);
+      if (p[0] > kCloudMinL && std::abs(p[1]) < kCloudChroma && p[2] < kCloudYellow && tex.at<float>(y, x) < kSkyTexture)
+        skylike.at<std::uint8_t>(y, x) = 255;
+    }
   // The sky is what of it connects to the seeds; sky-coloured roofs, water and snow below it do
   // not define the horizon.
   cv::Mat sky(H, W, CV_8U, cv::Scalar(0));
@@ -207,34 +219,25 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
         if (keep[static_cast<std::size_t>(labels.at<int>(y, x))] && skylike.at<std::uint8_t>(y, x)) sky.at<std::uint8_t>(y, x) = 255;
   }
 
-  // --- Horizon: per column bin the lowest sky row; under a crown, where the sky is hidden, the
-  // level is the lower of the highest reaches on either side (a tree hides the horizon, it does
-  // not raise it).
-  std::vector<int> horizon(static_cast<std::size_t>(W), H);
+  // --- Horizon: the deepest sky reach anywhere, rising at most kHorizonSlope per column away from
+  // it, and never above a column's own lowest sky (a crown or a cloud bank hides the horizon, it
+  // does not raise it).
+  std::vector<int> horizon(static_cast<std::size_t>(W), 0), ground(static_cast<std::size_t>(W), H);
   {
-    const int bins = std::min(kHorizonBins, W);
-    std::vector<double> v(static_cast<std::size_t>(bins), -1);
-    for (int x = 0; x < W; ++x) {
-      int lowest = -1;
+    std::vector<int> low(static_cast<std::size_t>(W), -1);
+    for (int x = 0; x < W; ++x)
       for (int y = H - 1; y >= 0; --y)
         if (sky.at<std::uint8_t>(y, x)) {
-          lowest = y;
+          low[static_cast<std::size_t>(x)] = y;
           break;
         }
-      auto& b = v[static_cast<std::size_t>(x * bins / W)];
-      b = std::max(b, static_cast<double>(lowest));
-    }
-    std::vector<double> left(v.size()), right(v.size());
-    for (std::size_t i = 0; i < v.size(); ++i) left[i] = std::max(v[i], i ? left[i - 1] : -1.0);
-    for (std::size_t i = v.size(); i-- > 0;) right[i] = std::max(v[i], i + 1 < v.size() ? right[i + 1] : -1.0);
-    std::vector<double> level(v.size());
-    for (std::size_t i = 0; i < v.size(); ++i) level[i] = std::max(v[i], std::min(left[i], right[i]));
     for (int x = 0; x < W; ++x) {
-      const double f = (x + 0.5) * bins / W - 0.5;
-      const int i0 = std::clamp(static_cast<int>(std::floor(f)), 0, bins - 1), i1 = std::min(bins - 1, i0 + 1);
-      const double t = std::clamp(f - i0, 0.0, 1.0);
-      const double h = (1 - t) * level[static_cast<std::size_t>(i0)] + t * level[static_cast<std::size_t>(i1)];
-      horizon[static_cast<std::size_t>(x)] = std::clamp(static_cast<int>(std::lround(h)) + 1, 0, H);
+      double g = -1;
+      for (int x2 = 0; x2 < W; ++x2)
+        if (low[static_cast<std::size_t>(x2)] >= 0) g = std::max(g, low[static_cast<std::size_t>(x2)] - kHorizonSlope * std::abs(x - x2));
+      const int own = low[static_cast<std::size_t>(x)] + 1;
+      ground[static_cast<std::size_t>(x)] = std::clamp(std::max(own, static_cast<int>(std::lround(g)) + 1), 0, H);
+      horizon[static_cast<std::size_t>(x)] = ground[static_cast<std::size_t>(x)];
     }
   }
 
@@ -260,12 +263,6 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   if (cands.empty())
     throw InputError(source, "no tree found: nothing large enough stands out against the sky; give --box X0,Y0,X1,Y1 around "
                              "the tree or --pick X,Y on it, or draw a mask in `treerecon view PHOTO`");
-  const auto box_distance = [&](int i, double px, double py) {
-    const double x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
-    const double x1 = x0 + stats.at<int>(i, cv::CC_STAT_WIDTH), y1 = y0 + stats.at<int>(i, cv::CC_STAT_HEIGHT);
-    const double dx = std::max({x0 - px, 0.0, px - x1}), dy = std::max({y0 - py, 0.0, py - y1});
-    return std::hypot(dx, dy);
-  };
   int chosen = -1;
   int rivals = 0;
   if (options.pick) {
@@ -293,7 +290,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     for (int i : cands) {
       if (stats.at<int>(i, cv::CC_STAT_AREA) < kRivalAreaFrac * largest) continue;
       ++rivals;
-      const double d = box_distance(i, 0.5 * W, 0.5 * H);
+      const double d = std::hypot(centroids.at<double>(i, 0) - 0.5 * W, centroids.at<double>(i, 1) - 0.5 * H);
       if (d < best || (d == best && stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(chosen, cv::CC_STAT_AREA))) best = d, chosen = i;
     }
   }
@@ -317,21 +314,43 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
         top[static_cast<std::size_t>(x)] = y;
         break;
       }
+  // Where the candidate runs off a side of the photo below the crown, it is a forest line or a
+  // hedge joined to the tree: its top at the edge is the level the crown must rise above there.
+  const auto side_level = [&](bool left) {
+    const int band = std::max(3, W / 30);
+    if (left ? tb.x > 0 : tb.x + tb.width < W) return -1;
+    std::vector<int> v;
+    for (int i = 0; i < band; ++i) v.push_back(top[static_cast<std::size_t>(left ? i : W - 1 - i)]);
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    const int level = v[v.size() / 2];
+    const int x = left ? 0 : W - 1;
+    return horizon[static_cast<std::size_t>(x)] - level < kForestMaxFrac * tree_h ? level : -1;
+  };
+  const int forest_left = side_level(true), forest_right = side_level(false);
+  int trunk_x = tb.x + tb.width / 2, trunk_w = 2;
+  const auto forest_at = [&](int x) { return x < trunk_x ? forest_left : forest_right; };
   const auto tall = [&](int x) {
-    return horizon[static_cast<std::size_t>(x)] - top[static_cast<std::size_t>(x)] >= kLowColumnFrac * tree_h;
+    if (horizon[static_cast<std::size_t>(x)] - top[static_cast<std::size_t>(x)] < kLowColumnFrac * tree_h) return false;
+    const int f = forest_at(x);
+    return f < 0 || top[static_cast<std::size_t>(x)] < f - kForestMargin * tree_h;
   };
 
   // --- Trunk column: in the lowest part of the tree, the column with the most tree pixels
   // (vertical continuity), then its width on the lowest row.
   const int search_top = tree_bottom - std::max(2, static_cast<int>(kTrunkSearchFrac * tree_h));
-  int trunk_x = tb.x + tb.width / 2, trunk_w = 2;
   {
     std::vector<int> count(static_cast<std::size_t>(W), 0);
     for (int y = std::max(0, search_top); y <= tree_bottom; ++y)
       for (int x = tb.x; x < tb.x + tb.width; ++x)
         if (tree_raw.at<std::uint8_t>(y, x)) ++count[static_cast<std::size_t>(x)];
+    // Near the middle of the lower tree: a neighbour's crown or a hedge at the side may reach lower.
+    double sx = 0, sn = 0;
+    for (int y = std::max(0, search_top); y <= tree_bottom; ++y)
+      for (int x = tb.x; x < tb.x + tb.width; ++x)
+        if (tree_raw.at<std::uint8_t>(y, x)) sx += x, sn += 1;
+    const int cx = sn > 0 ? static_cast<int>(sx / sn) : tb.x + tb.width / 2;
     int best = -1;
-    for (int x = tb.x + 1; x + 1 < tb.x + tb.width; ++x) {
+    for (int x = std::max(tb.x + 1, cx - tb.width / 4); x + 1 < tb.x + tb.width && x <= cx + tb.width / 4; ++x) {
       const int c = count[static_cast<std::size_t>(x - 1)] + count[static_cast<std::size_t>(x)] + count[static_cast<std::size_t>(x + 1)];
       if (c > best) best = c, trunk_x = x;
     }
@@ -371,7 +390,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
         else if (dx <= margin_half) v = cv::GC_PR_BGD;
         else v = cv::GC_BGD;
       } else if (tree.at<std::uint8_t>(y, x)) {
-        if (!in_crown) v = cv::GC_PR_BGD;
+        if (!in_crown) v = forest_at(x) >= 0 ? cv::GC_BGD : cv::GC_PR_BGD;
         else if (tree_raw.at<std::uint8_t>(y, x) && d > kTreeSureDistance) v = cv::GC_FGD;
         else v = cv::GC_PR_FGD;
       } else if (rival.at<std::uint8_t>(y, x)) {
@@ -414,6 +433,29 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     }
   }
   cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
+  if (const char* dbg = std::getenv("SEG_DEBUG")) {  // DEBUG-REMOVE
+    cv::Mat vis(H, W, CV_8UC3, cv::Scalar(0, 0, 0));
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        cv::Vec3b c(0, 0, 0);
+        if (sky.at<std::uint8_t>(y, x)) c = cv::Vec3b(80, 80, 200);
+        if (seeds.at<std::uint8_t>(y, x)) c = cv::Vec3b(120, 120, 255);
+        if (tree.at<std::uint8_t>(y, x)) c = cv::Vec3b(0, 120, 0);
+        if (gc.at<std::uint8_t>(y, x) == cv::GC_FGD) c = cv::Vec3b(0, 255, 0);
+        if (rival.at<std::uint8_t>(y, x)) c = cv::Vec3b(200, 200, 0);
+        if (y == horizon[static_cast<std::size_t>(x)]) c = cv::Vec3b(255, 0, 0);
+        if (x == crown_x0 || x == crown_x1) c = cv::Vec3b(255, 0, 255);
+        if (x == trunk_x && y >= tree_bottom) c = cv::Vec3b(255, 255, 255);
+        vis.at<cv::Vec3b>(y, x) = c;
+      }
+    cv::Mat both;
+    cv::hconcat(small, vis, both);
+    RgbImage ri;
+    ri.width = both.cols;
+    ri.height = both.rows;
+    ri.pixels.assign(both.datastart, both.dataend);
+    write_png(std::string(dbg), ri);
+  }
   // The trunk below the horizon ends at the first gap in the strip.
   {
     const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
