@@ -40,8 +40,12 @@ constexpr double kRivalAreaFrac = 0.2;      // candidates smaller than this shar
 constexpr double kLowColumnFrac = 0.3;      // columns whose object rises less than this share of the tree
                                             // height above the horizon are a forest line, hedge or fence
 constexpr double kForestMaxFrac = 0.5;      // a side object lower than this share of the tree is a forest line
+constexpr double kForestSolid = 0.8;        // share of its rows a forest line fills at the photo's edge
 constexpr double kForestMargin = 0.05;      // of the tree height: the crown rises this much above it
-constexpr double kTrunkSearchFrac = 0.15;   // lowest share of the tree where the trunk column is sought
+constexpr double kTrunkSearchFrac = 0.15;
+constexpr double kCrownUpperFrac = 0.6;     // of the tree height: the rows whose centroid the trunk stands under
+constexpr double kTrunkOffCentre = 0.05;    // counted rows per column of distance from that centroid
+constexpr double kMaxTrunkWidthFrac = 0.1;  // of the tree height: the widest trunk   // lowest share of the tree where the trunk column is sought
 constexpr double kTrunkGapFrac = 0.02;      // of the height: a gap this long ends the trunk below the horizon
 constexpr double kTrunkCoverage = 0.3;      // share of the trunk strip's width that must be tree to continue
 constexpr double kRoiMarginFrac = 0.125;
@@ -324,7 +328,15 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
     const int level = v[v.size() / 2];
     const int x = left ? 0 : W - 1;
-    return horizon[static_cast<std::size_t>(x)] - level < kForestMaxFrac * tree_h ? level : -1;
+    if (level >= H || horizon[static_cast<std::size_t>(x)] - level >= kForestMaxFrac * tree_h) return -1;
+    // It stands on the ground: solid from its top down to the horizon (twigs of a crown cut by the
+    // frame have sky below them).
+    int solid = 0, rows = 0;
+    for (int i = 0; i < band; ++i) {
+      const int xi = left ? i : W - 1 - i;
+      for (int y = level; y < horizon[static_cast<std::size_t>(xi)]; ++y, ++rows) solid += tree.at<std::uint8_t>(y, xi) ? 1 : 0;
+    }
+    return rows > 0 && solid >= kForestSolid * rows ? level : -1;
   };
   const int forest_left = side_level(true), forest_right = side_level(false);
   int trunk_x = tb.x + tb.width / 2, trunk_w = 2;
@@ -337,29 +349,41 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
 
   // --- Trunk column: in the lowest part of the tree, the column with the most tree pixels
   // (vertical continuity), then its width on the lowest row.
-  const int search_top = tree_bottom - std::max(2, static_cast<int>(kTrunkSearchFrac * tree_h));
   {
+    // Rows counted per column up from the horizon there (it may slope), near the middle of the
+    // lower tree (a neighbour's crown or a hedge at the side may reach lower).
+    const int band = std::max(2, static_cast<int>(kTrunkSearchFrac * tree_h));
     std::vector<int> count(static_cast<std::size_t>(W), 0);
-    for (int y = std::max(0, search_top); y <= tree_bottom; ++y)
-      for (int x = tb.x; x < tb.x + tb.width; ++x)
-        if (tree_raw.at<std::uint8_t>(y, x)) ++count[static_cast<std::size_t>(x)];
-    // Near the middle of the lower tree: a neighbour's crown or a hedge at the side may reach lower.
     double sx = 0, sn = 0;
-    for (int y = std::max(0, search_top); y <= tree_bottom; ++y)
+    for (int x = tb.x; x < tb.x + tb.width; ++x) {
+      const int hb = std::min(horizon[static_cast<std::size_t>(x)], H) - 1;
+      for (int y = std::max(0, hb - band); y <= hb; ++y)
+        if (tree_raw.at<std::uint8_t>(y, x)) ++count[static_cast<std::size_t>(x)];
+      sx += static_cast<double>(x) * count[static_cast<std::size_t>(x)];
+      sn += count[static_cast<std::size_t>(x)];
+    }
+    (void)sx;
+    (void)sn;
+    // A tree stands under its crown: the search is centred on the crown's centroid (its upper
+    // rows, clear of hedges and forest lines), and among equal counts the nearest column wins.
+    double ux = 0, un = 0;
+    const int upper = tb.y + static_cast<int>(kCrownUpperFrac * tree_h);
+    for (int y = tb.y; y < upper; ++y)
       for (int x = tb.x; x < tb.x + tb.width; ++x)
-        if (tree_raw.at<std::uint8_t>(y, x)) sx += x, sn += 1;
-    const int cx = sn > 0 ? static_cast<int>(sx / sn) : tb.x + tb.width / 2;
-    int best = -1;
+        if (tree_raw.at<std::uint8_t>(y, x)) ux += x, un += 1;
+    const int cx = un > 0 ? static_cast<int>(ux / un) : tb.x + tb.width / 2;
+    double best = -1e30;
     for (int x = std::max(tb.x + 1, cx - tb.width / 4); x + 1 < tb.x + tb.width && x <= cx + tb.width / 4; ++x) {
       const int c = count[static_cast<std::size_t>(x - 1)] + count[static_cast<std::size_t>(x)] + count[static_cast<std::size_t>(x + 1)];
-      if (c > best) best = c, trunk_x = x;
+      const double score = c - kTrunkOffCentre * std::abs(x - cx);
+      if (score > best) best = score, trunk_x = x;
     }
-    int yb = tree_bottom;
-    while (yb > search_top && !tree_raw.at<std::uint8_t>(yb, trunk_x)) --yb;
+    int yb = std::min(horizon[static_cast<std::size_t>(trunk_x)], H) - 1;
+    while (yb > tb.y && !tree_raw.at<std::uint8_t>(yb, trunk_x)) --yb;
     int l = trunk_x, r = trunk_x;
     while (l > 0 && tree_raw.at<std::uint8_t>(yb, l - 1)) --l;
     while (r + 1 < W && tree_raw.at<std::uint8_t>(yb, r + 1)) ++r;
-    trunk_w = std::clamp(r - l + 1, 2, std::max(2, tb.width / 5));
+    trunk_w = std::clamp(r - l + 1, 2, std::max(2, static_cast<int>(kMaxTrunkWidthFrac * tree_h)));
   }
   int crown_x0 = trunk_x, crown_x1 = trunk_x;
   {
@@ -386,11 +410,13 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       const int dx = std::abs(x - trunk_x);
       std::uint8_t v = cv::GC_PR_BGD;
       if (below) {
-        if (y >= tree_bottom - 1 && dx <= strip_half) v = cv::GC_PR_FGD;
+        if (dx <= strip_half) v = cv::GC_PR_FGD;
         else if (dx <= margin_half) v = cv::GC_PR_BGD;
         else v = cv::GC_BGD;
       } else if (tree.at<std::uint8_t>(y, x)) {
-        if (!in_crown) v = forest_at(x) >= 0 ? cv::GC_BGD : cv::GC_PR_BGD;
+        const int f = forest_at(x);
+        if (!in_crown) v = f >= 0 ? cv::GC_BGD : cv::GC_PR_BGD;
+        else if (f >= 0 && y > f) v = dx <= margin_half ? cv::GC_PR_FGD : cv::GC_BGD;  // the forest line under the crown
         else if (tree_raw.at<std::uint8_t>(y, x) && d > kTreeSureDistance) v = cv::GC_FGD;
         else v = cv::GC_PR_FGD;
       } else if (rival.at<std::uint8_t>(y, x)) {
@@ -460,7 +486,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   {
     const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
     int run = 0, end = H;
-    for (int y = tree_bottom; y < H; ++y) {
+    for (int y = std::min(horizon[static_cast<std::size_t>(trunk_x)], tree_bottom); y < H; ++y) {
       int c = 0;
       for (int x = std::max(0, trunk_x - strip_half); x <= std::min(W - 1, trunk_x + strip_half); ++x) c += fg.at<std::uint8_t>(y, x) ? 1 : 0;
       if (c < kTrunkCoverage * (2 * strip_half + 1)) {
