@@ -46,8 +46,10 @@ constexpr double kTrunkSearchFrac = 0.15;
 constexpr double kCrownUpperFrac = 0.6;     // of the tree height: the rows whose centroid the trunk stands under
 constexpr double kTrunkOffCentre = 0.05;    // counted rows per column of distance from that centroid
 constexpr double kMaxTrunkWidthFrac = 0.1;  // of the tree height: the widest trunk   // lowest share of the tree where the trunk column is sought
-constexpr double kTrunkGapFrac = 0.02;      // of the height: a gap this long ends the trunk below the horizon
-constexpr double kTrunkCoverage = 0.3;      // share of the trunk strip's width that must be tree to continue
+constexpr double kTrunkGapFrac = 0.02;      // of the height: this many ground-coloured rows end the trunk
+constexpr double kGroundBandFrac = 0.06;    // of the height: the bottom band that gives the ground's colour
+constexpr std::array<float, 3> kGroundSigmaFloor = {3.0f, 2.0f, 2.0f};
+constexpr double kGroundDistance = 3.0;     // Mahalanobis distance to the ground colour
 constexpr double kRoiMarginFrac = 0.125;
 constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
 
@@ -116,6 +118,13 @@ std::vector<Cluster> cluster_sky(const std::vector<cv::Vec3f>& samples, int k) {
 std::string no_sky_error() {
   return "no tree found: no smooth sky along the top or sides of the photo to separate the tree from; "
          "give --box X0,Y0,X1,Y1 around the tree or --pick X,Y on it, or draw a mask in `treerecon view PHOTO`";
+}
+
+float median_of(std::vector<float>& v) {
+  if (v.empty()) return 0.0f;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
 }
 
 }  // namespace
@@ -400,6 +409,46 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   const int mx = std::max(4, static_cast<int>(kRoiMarginFrac * tb.width)), my = std::max(4, static_cast<int>(kRoiMarginFrac * tb.height));
   const cv::Rect roi = cv::Rect(tb.x - mx, tb.y - my, tb.width + 2 * mx, H) & cv::Rect(0, 0, W, H);
   const int strip_half = std::max(1, trunk_w / 2), margin_half = std::max(3, trunk_w * 3 / 2);
+  // Where the trunk meets the ground: going down the strip from the horizon, the first rows whose
+  // colour is that of the ground (the bottom band of the photo beside the strip). A forest line,
+  // a fence or a wall behind the trunk is not ground-coloured, so the trunk continues past it.
+  int trunk_end = H;
+  {
+    const int band = std::max(2, static_cast<int>(kGroundBandFrac * H));
+    std::array<std::vector<float>, 3> g;
+    for (int y = H - band; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (std::abs(x - trunk_x) > margin_half)
+          for (int c = 0; c < 3; ++c) g[static_cast<std::size_t>(c)].push_back(lab.at<cv::Vec3f>(y, x)[c]);
+    cv::Vec3f gm, gs;
+    for (int c = 0; c < 3; ++c) {
+      auto& v = g[static_cast<std::size_t>(c)];
+      gm[c] = median_of(v);
+      for (auto& e : v) e = std::abs(e - gm[c]);
+      gs[c] = std::max(kGroundSigmaFloor[static_cast<std::size_t>(c)], 1.4826f * median_of(v));
+    }
+    const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
+    int run = 0;
+    std::array<std::vector<float>, 3> row;
+    for (int y = std::min(horizon[static_cast<std::size_t>(trunk_x)], H); y < H; ++y) {
+      for (auto& r : row) r.clear();
+      for (int x = std::max(0, trunk_x - strip_half); x <= std::min(W - 1, trunk_x + strip_half); ++x)
+        for (int c = 0; c < 3; ++c) row[static_cast<std::size_t>(c)].push_back(lab.at<cv::Vec3f>(y, x)[c]);
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) {
+        const double z = (median_of(row[static_cast<std::size_t>(c)]) - gm[c]) / gs[c];
+        d2 += z * z;
+      }
+      if (std::sqrt(d2) < kGroundDistance) {
+        if (++run >= gap) {
+          trunk_end = y - run + 1;
+          break;
+        }
+      } else {
+        run = 0;
+      }
+    }
+  }
   cv::Mat gc(H, W, CV_8U, cv::Scalar(cv::GC_BGD));
   cv::Mat before(H, W, CV_8U, cv::Scalar(0));
   for (int y = roi.y; y < roi.y + roi.height; ++y)
@@ -410,7 +459,9 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       const int dx = std::abs(x - trunk_x);
       std::uint8_t v = cv::GC_PR_BGD;
       if (below) {
-        if (dx <= strip_half) v = cv::GC_PR_FGD;
+        if (y >= trunk_end) v = dx <= margin_half ? cv::GC_PR_BGD : cv::GC_BGD;
+        else if (dx <= strip_half / 2) v = cv::GC_FGD;
+        else if (dx <= strip_half) v = cv::GC_PR_FGD;
         else if (dx <= margin_half) v = cv::GC_PR_BGD;
         else v = cv::GC_BGD;
       } else if (tree.at<std::uint8_t>(y, x)) {
@@ -482,26 +533,10 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     ri.pixels.assign(both.datastart, both.dataend);
     write_png(std::string(dbg), ri);
   }
-  // The trunk below the horizon ends at the first gap in the strip.
-  {
-    const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
-    int run = 0, end = H;
-    for (int y = std::min(horizon[static_cast<std::size_t>(trunk_x)], tree_bottom); y < H; ++y) {
-      int c = 0;
-      for (int x = std::max(0, trunk_x - strip_half); x <= std::min(W - 1, trunk_x + strip_half); ++x) c += fg.at<std::uint8_t>(y, x) ? 1 : 0;
-      if (c < kTrunkCoverage * (2 * strip_half + 1)) {
-        if (++run >= gap) {
-          end = y - run + 1;
-          break;
-        }
-      } else {
-        run = 0;
-      }
-    }
-    for (int y = end; y < H; ++y)
-      for (int x = 0; x < W; ++x)
-        if (y >= horizon[static_cast<std::size_t>(x)] || y > tree_bottom) fg.at<std::uint8_t>(y, x) = 0;
-  }
+  // Nothing of the tree lies below where the trunk meets the ground.
+  for (int y = trunk_end; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      if (y >= horizon[static_cast<std::size_t>(x)]) fg.at<std::uint8_t>(y, x) = 0;
   cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, join);
   // Keep the component holding the most sure-tree pixels.
   {
