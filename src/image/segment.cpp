@@ -51,6 +51,7 @@ constexpr double kGroundBandFrac = 0.06;    // of the height: the bottom band th
 constexpr std::array<float, 3> kGroundSigmaFloor = {3.0f, 2.0f, 2.0f};
 constexpr double kGroundDistance = 3.0;     // Mahalanobis distance to the ground colour
 constexpr double kRoiMarginFrac = 0.125;
+constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
 constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
 
 int odd(double v) {
@@ -312,6 +313,61 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   cv::Mat rival(H, W, CV_8U, cv::Scalar(0));
   for (int i : cands)
     if (i != chosen) rival.setTo(255, labels == i);
+  // --- Neighbouring crowns joined into one component: the height profile of the component (its
+  // top above the horizon, per column) has a peak per tree. From the peak nearest the pick (or the
+  // component's centroid) the tree extends outwards while the profile keeps falling; where it
+  // rises again by more than kValleyRiseFrac of the tree height, the valley before the rise is
+  // the boundary with the next tree.
+  {
+    const cv::Rect b0 = cv::boundingRect(tree);
+    std::vector<double> hgt(static_cast<std::size_t>(W), 0);
+    for (int x = b0.x; x < b0.x + b0.width; ++x)
+      for (int y = b0.y; y < b0.y + b0.height; ++y)
+        if (tree.at<std::uint8_t>(y, x)) {
+          hgt[static_cast<std::size_t>(x)] = horizon[static_cast<std::size_t>(x)] - y;
+          break;
+        }
+    // A running maximum over a few columns: leafless crowns are ragged.
+    const int r = std::max(1, W / 100);
+    std::vector<double> prof(static_cast<std::size_t>(W), 0);
+    for (int x = b0.x; x < b0.x + b0.width; ++x)
+      for (int k = std::max(b0.x, x - r); k <= std::min(b0.x + b0.width - 1, x + r); ++k)
+        prof[static_cast<std::size_t>(x)] = std::max(prof[static_cast<std::size_t>(x)], hgt[static_cast<std::size_t>(k)]);
+    int start = static_cast<int>(centroids.at<double>(chosen, 0));
+    if (options.pick) start = static_cast<int>((*options.pick)[0] * s);
+    start = std::clamp(start, b0.x, b0.x + b0.width - 1);
+    for (bool moved = true; moved;) {  // climb to the peak
+      moved = false;
+      for (int d : {-1, 1}) {
+        const int x = start + d;
+        if (x >= b0.x && x < b0.x + b0.width && prof[static_cast<std::size_t>(x)] > prof[static_cast<std::size_t>(start)]) {
+          start = x;
+          moved = true;
+          break;
+        }
+      }
+    }
+    const double rise = kValleyRiseFrac * prof[static_cast<std::size_t>(start)];
+    const auto walk = [&](int d) {
+      int x = start, valley = start;
+      for (; x + d >= b0.x && x + d < b0.x + b0.width; x += d) {
+        const double h = prof[static_cast<std::size_t>(x + d)];
+        if (h < prof[static_cast<std::size_t>(valley)]) valley = x + d;
+        if (h > prof[static_cast<std::size_t>(valley)] + rise) return valley;
+      }
+      return x;
+    };
+    const int xl = walk(-1), xr = walk(1);
+    if (xl > b0.x || xr < b0.x + b0.width - 1) {
+      cv::Mat other = tree.clone();
+      other.colRange(xl, xr + 1).setTo(0);
+      rival |= other;
+      tree.colRange(b0.x, xl).setTo(0);
+      tree.colRange(xr + 1, b0.x + b0.width).setTo(0);
+      ++rivals;
+      if (!options.pick) warnings.push_back("the tree's crown touches another; took the one nearest the centre (--pick X,Y chooses another)");
+    }
+  }
   cv::Mat tree_raw = tree & above;
   const cv::Rect tb = cv::boundingRect(tree);
   const int tree_bottom = tb.y + tb.height - 1;
