@@ -523,7 +523,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       } else if (tree.at<std::uint8_t>(y, x)) {
         const int f = forest_at(x);
         if (!in_crown) v = f >= 0 ? cv::GC_BGD : cv::GC_PR_BGD;
-        else if (f >= 0 && y > f) v = dx <= margin_half ? cv::GC_PR_FGD : cv::GC_BGD;  // the forest line under the crown
+        else if (f >= 0 && y > f) v = dx <= margin_half ? cv::GC_PR_FGD : cv::GC_PR_BGD;  // the forest line under the crown
         else if (tree_raw.at<std::uint8_t>(y, x) && d > kTreeSureDistance) v = cv::GC_FGD;
         else v = cv::GC_PR_FGD;
       } else if (rival.at<std::uint8_t>(y, x)) {
