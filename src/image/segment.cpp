@@ -46,10 +46,9 @@ constexpr double kTrunkSearchFrac = 0.15;
 constexpr double kCrownUpperFrac = 0.6;     // of the tree height: the rows whose centroid the trunk stands under
 constexpr double kTrunkOffCentre = 0.05;    // counted rows per column of distance from that centroid
 constexpr double kMaxTrunkWidthFrac = 0.1;  // of the tree height: the widest trunk   // lowest share of the tree where the trunk column is sought
-constexpr double kTrunkGapFrac = 0.02;      // of the height: this many ground-coloured rows end the trunk
-constexpr double kGroundBandFrac = 0.06;    // of the height: the bottom band that gives the ground's colour
-constexpr std::array<float, 3> kGroundSigmaFloor = {3.0f, 2.0f, 2.0f};
-constexpr double kGroundDistance = 3.0;     // Mahalanobis distance to the ground colour
+constexpr double kTrunkGapFrac = 0.02;      // of the height: this many rows like their flanks end the trunk
+constexpr double kTrunkContrast = 8.0;      // Lab distance of the trunk strip from its flanks
+constexpr double kTrunkLeanCost = 0.5;      // Lab units per pixel of offset from the previous row
 constexpr double kRoiMarginFrac = 0.125;
 constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
 constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
@@ -465,43 +464,54 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   const int mx = std::max(4, static_cast<int>(kRoiMarginFrac * tb.width)), my = std::max(4, static_cast<int>(kRoiMarginFrac * tb.height));
   const cv::Rect roi = cv::Rect(tb.x - mx, tb.y - my, tb.width + 2 * mx, H) & cv::Rect(0, 0, W, H);
   const int strip_half = std::max(1, trunk_w / 2), margin_half = std::max(3, trunk_w * 3 / 2);
-  // Where the trunk meets the ground: going down the strip from the horizon, the first rows whose
-  // colour is that of the ground (the bottom band of the photo beside the strip). A forest line,
-  // a fence or a wall behind the trunk is not ground-coloured, so the trunk continues past it.
+  // Where the trunk meets the ground: going down the strip from the horizon, the trunk is a
+  // vertical object whose colour differs from what lies beside it on both sides; where the strip
+  // looks like its flanks for 2 % of the height, it is the ground. A forest line, a fence or a wall
+  // behind the trunk is beside it too, so the trunk no longer stops there.
   int trunk_end = H;
+  std::vector<int> trunk_centre(static_cast<std::size_t>(H), trunk_x);
   {
-    const int band = std::max(2, static_cast<int>(kGroundBandFrac * H));
-    std::array<std::vector<float>, 3> g;
-    for (int y = H - band; y < H; ++y)
-      for (int x = 0; x < W; ++x)
-        if (std::abs(x - trunk_x) > margin_half)
-          for (int c = 0; c < 3; ++c) g[static_cast<std::size_t>(c)].push_back(lab.at<cv::Vec3f>(y, x)[c]);
-    cv::Vec3f gm, gs;
-    for (int c = 0; c < 3; ++c) {
-      auto& v = g[static_cast<std::size_t>(c)];
-      gm[c] = median_of(v);
-      for (auto& e : v) e = std::abs(e - gm[c]);
-      gs[c] = std::max(kGroundSigmaFloor[static_cast<std::size_t>(c)], 1.4826f * median_of(v));
-    }
     const int gap = std::max(2, static_cast<int>(kTrunkGapFrac * H));
-    int run = 0;
-    std::array<std::vector<float>, 3> row;
+    const int core = std::max(0, strip_half / 2), flank = std::max(2, strip_half);
+    std::array<std::vector<float>, 3> v;
+    const auto median_colour = [&](int y, int x0, int x1) {
+      for (auto& e : v) e.clear();
+      for (int x = std::max(0, x0); x <= std::min(W - 1, x1); ++x)
+        for (int c = 0; c < 3; ++c) v[static_cast<std::size_t>(c)].push_back(lab.at<cv::Vec3f>(y, x)[c]);
+      cv::Vec3f m(0, 0, 0);
+      if (!v[0].empty())
+        for (int c = 0; c < 3; ++c) m[c] = median_of(v[static_cast<std::size_t>(c)]);
+      return std::make_pair(m, !v[0].empty());
+    };
+    // The trunk is tracked row by row (it may lean or be located a pixel off): each row takes the
+    // offset within half a trunk width of the previous row's centre with the most contrast.
+    int run = 0, centre = trunk_x;
     for (int y = std::min(horizon[static_cast<std::size_t>(trunk_x)], H); y < H; ++y) {
-      for (auto& r : row) r.clear();
-      for (int x = std::max(0, trunk_x - strip_half); x <= std::min(W - 1, trunk_x + strip_half); ++x)
-        for (int c = 0; c < 3; ++c) row[static_cast<std::size_t>(c)].push_back(lab.at<cv::Vec3f>(y, x)[c]);
-      double d2 = 0;
-      for (int c = 0; c < 3; ++c) {
-        const double z = (median_of(row[static_cast<std::size_t>(c)]) - gm[c]) / gs[c];
-        d2 += z * z;
+      double contrast = -1;
+      int best_c = centre;
+      for (int o = -strip_half; o <= strip_half; ++o) {
+        const int xc = centre + o;
+        if (xc < 0 || xc >= W) continue;
+        const auto [c, ok] = median_colour(y, xc - core, xc + core);
+        const auto [l, okl] = median_colour(y, xc - strip_half - flank, xc - strip_half - 1);
+        const auto [r, okr] = median_colour(y, xc + strip_half + 1, xc + strip_half + flank);
+        if (!ok) continue;
+        double k = 1e9;
+        if (okl) k = std::min(k, static_cast<double>(cv::norm(c - l)));
+        if (okr) k = std::min(k, static_cast<double>(cv::norm(c - r)));
+        // Ties keep the straight line.
+        k -= kTrunkLeanCost * std::abs(o);
+        if (k > contrast) contrast = k, best_c = xc;
       }
-      if (std::sqrt(d2) < kGroundDistance) {
+      trunk_centre[static_cast<std::size_t>(y)] = best_c;
+      if (contrast < kTrunkContrast) {
         if (++run >= gap) {
           trunk_end = y - run + 1;
           break;
         }
       } else {
         run = 0;
+        centre = best_c;
       }
     }
   }
@@ -512,7 +522,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       const float d = dist.at<float>(y, x);
       const bool below = y >= horizon[static_cast<std::size_t>(x)] || y > tree_bottom;
       const bool in_crown = x >= crown_x0 && x <= crown_x1;
-      const int dx = std::abs(x - trunk_x);
+      const int dx = std::abs(x - (below ? trunk_centre[static_cast<std::size_t>(y)] : trunk_x));
       std::uint8_t v = cv::GC_PR_BGD;
       if (below) {
         if (y >= trunk_end) v = dx <= margin_half ? cv::GC_PR_BGD : cv::GC_BGD;
