@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <numeric>
-#include <cstdlib>  // DEBUG-REMOVE
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -192,10 +191,10 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   // --- Sky colour model: clusters of the seeds' Lab colours (a sky is blue, cloud, haze and glow).
   std::vector<cv::Vec3f> samples;
   const std::size_t stride = std::max<std::size_t>(1, seed_count / kSkySamples);
-  std::size_t k = 0;
+  std::size_t seen = 0;
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x)
-      if (seeds.at<std::uint8_t>(y, x) && (k++ % stride) == 0) samples.push_back(lab.at<cv::Vec3f>(y, x));
+      if (seeds.at<std::uint8_t>(y, x) && (seen++ % stride) == 0) samples.push_back(lab.at<cv::Vec3f>(y, x));
   const std::vector<Cluster> sky_model = cluster_sky(samples, kSkyClusters);
   cv::Mat dist(H, W, CV_32F);
   for (int y = 0; y < H; ++y) {
@@ -414,20 +413,14 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   // --- Trunk column: in the lowest part of the tree, the column with the most tree pixels
   // (vertical continuity), then its width on the lowest row.
   {
-    // Rows counted per column up from the horizon there (it may slope), near the middle of the
-    // lower tree (a neighbour's crown or a hedge at the side may reach lower).
+    // Rows counted per column up from the horizon there (it may slope).
     const int band = std::max(2, static_cast<int>(kTrunkSearchFrac * tree_h));
     std::vector<int> count(static_cast<std::size_t>(W), 0);
-    double sx = 0, sn = 0;
     for (int x = tb.x; x < tb.x + tb.width; ++x) {
       const int hb = std::min(horizon[static_cast<std::size_t>(x)], H) - 1;
       for (int y = std::max(0, hb - band); y <= hb; ++y)
         if (tree_raw.at<std::uint8_t>(y, x)) ++count[static_cast<std::size_t>(x)];
-      sx += static_cast<double>(x) * count[static_cast<std::size_t>(x)];
-      sn += count[static_cast<std::size_t>(x)];
     }
-    (void)sx;
-    (void)sn;
     // A tree stands under its crown: the search is centred on the crown's centroid (its upper
     // rows, clear of hedges and forest lines), and among equal counts the nearest column wins.
     double ux = 0, un = 0;
@@ -576,29 +569,6 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     }
   }
   cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
-  if (const char* dbg = std::getenv("SEG_DEBUG")) {  // DEBUG-REMOVE
-    cv::Mat vis(H, W, CV_8UC3, cv::Scalar(0, 0, 0));
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        cv::Vec3b c(0, 0, 0);
-        if (sky.at<std::uint8_t>(y, x)) c = cv::Vec3b(80, 80, 200);
-        if (seeds.at<std::uint8_t>(y, x)) c = cv::Vec3b(120, 120, 255);
-        if (tree.at<std::uint8_t>(y, x)) c = cv::Vec3b(0, 120, 0);
-        if (gc.at<std::uint8_t>(y, x) == cv::GC_FGD) c = cv::Vec3b(0, 255, 0);
-        if (rival.at<std::uint8_t>(y, x)) c = cv::Vec3b(200, 200, 0);
-        if (y == horizon[static_cast<std::size_t>(x)]) c = cv::Vec3b(255, 0, 0);
-        if (x == crown_x0 || x == crown_x1) c = cv::Vec3b(255, 0, 255);
-        if (x == trunk_x && y >= tree_bottom) c = cv::Vec3b(255, 255, 255);
-        vis.at<cv::Vec3b>(y, x) = c;
-      }
-    cv::Mat both;
-    cv::hconcat(small, vis, both);
-    RgbImage ri;
-    ri.width = both.cols;
-    ri.height = both.rows;
-    ri.pixels.assign(both.datastart, both.dataend);
-    write_png(std::string(dbg), ri);
-  }
   // Nothing of the tree lies below where the trunk meets the ground.
   for (int y = trunk_end; y < H; ++y)
     for (int x = 0; x < W; ++x)
