@@ -531,7 +531,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
         else v = cv::GC_PR_FGD;
       } else if (rival.at<std::uint8_t>(y, x)) {
         v = cv::GC_BGD;  // another candidate: another tree or object
-      } else if (sky.at<std::uint8_t>(y, x) && d < kSkySureDistance && tex.at<float>(y, x) < kSkySeedTexture) {
+      } else if (sky.at<std::uint8_t>(y, x)) {
         v = cv::GC_BGD;
       }
       gc.at<std::uint8_t>(y, x) = v;

@@ -255,7 +255,8 @@ TEST(MaskSegment, BoxAndPickFlags) {
   const std::string photo = (dir / "photo.png").string();
   cv::imwrite(photo, bgr);
   const std::string out = (dir / "v.json").string();
-  for (const std::string& bad : {"--box 1,2,3", "--box a,b,c,d", "--pick 5", "--pick 1,2,3", "--pick -1,4"}) {
+  for (const char* bad_c : {"--box 1,2,3", "--box a,b,c,d", "--pick 5", "--pick 1,2,3", "--pick -1,4"}) {
+    const std::string bad = bad_c;
     const auto r = test::run_cli("volume " + photo + " -o " + out + " --quiet " + bad);
     EXPECT_EQ(r.exit_code, 1) << bad;
     const std::string flag = bad.substr(0, bad.find(' '));
