@@ -18,8 +18,8 @@ namespace {
 
 // All thresholds are in CIE Lab units (L in [0, 100]) at the working resolution.
 constexpr int kTextureWindow = 5;           // px: window of the local standard deviation of L
-constexpr float kSkySeedTexture = 1.5f;     // L std: skies and clouds are smooth, leaves and twigs are not
-constexpr float kSkyTexture = 4.0f;         // L std: above this a pixel is never sky
+constexpr float kSkySeedTexture = 2.0f;     // Lab std: skies and clouds are smooth, leaves and twigs are not
+constexpr float kSkyTexture = 5.0f;         // Lab std: above this a pixel is never sky
 constexpr double kMinSkySeedFrac = 0.002;   // of the photo: smaller smooth patches are not sky seeds
 constexpr double kNoSkyFrac = 0.03;         // of the photo: less sky seed than this -> no usable sky
 constexpr int kSkyClusters = 4;             // blue, cloud, haze, glow: a sky is several colours
@@ -156,13 +156,19 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   small.convertTo(lab, CV_32FC3, 1.0 / 255.0);
   cv::cvtColor(lab, lab, cv::COLOR_RGB2Lab);
 
-  // --- Texture: local standard deviation of L. Sky and clouds are smooth; leaves, bark and twigs
+  // --- Texture: local standard deviation of the Lab colour. Sky and clouds are smooth; leaves, bark and twigs
   // are not. This is what separates a grey crown from a grey sky when hue does not.
-  cv::Mat L, mean, mean2, tex;
-  cv::extractChannel(lab, L, 0);
-  cv::boxFilter(L, mean, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
-  cv::boxFilter(L.mul(L), mean2, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
-  cv::sqrt(cv::max(mean2 - mean.mul(mean), 0.0), tex);
+  // All three channels: a sky and a ground of the same lightness still differ in hue at the horizon.
+  cv::Mat var(H, W, CV_32F, cv::Scalar(0));
+  for (int c = 0; c < 3; ++c) {
+    cv::Mat ch, mean, mean2;
+    cv::extractChannel(lab, ch, c);
+    cv::boxFilter(ch, mean, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
+    cv::boxFilter(ch.mul(ch), mean2, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
+    var += cv::max(mean2 - mean.mul(mean), 0.0);
+  }
+  cv::Mat tex;
+  cv::sqrt(var, tex);
 
   // --- Sky seeds: smooth regions touching the top edge, or a side edge in the upper half (a crown
   // cut by the top of the frame still has sky beside it).
