@@ -19,7 +19,7 @@ namespace {
 // All thresholds are in CIE Lab units (L in [0, 100]) at the working resolution.
 constexpr int kTextureWindow = 5;           // px: window of the local standard deviation of L
 constexpr float kSkySeedTexture = 2.0f;     // Lab std: skies and clouds are smooth, leaves and twigs are not
-constexpr float kSkyTexture = 5.0f;         // Lab std: above this a pixel is never sky
+constexpr float kSkyTexture = 4.0f;         // L std: above this a pixel is never sky
 constexpr double kMinSkySeedFrac = 0.002;   // of the photo: smaller smooth patches are not sky seeds
 constexpr double kNoSkyFrac = 0.03;         // of the photo: less sky seed than this -> no usable sky
 constexpr int kSkyClusters = 4;             // blue, cloud, haze, glow: a sky is several colours
@@ -50,6 +50,7 @@ constexpr double kTrunkContrast = 8.0;      // Lab distance of the trunk strip f
 constexpr double kTrunkLeanCost = 0.5;      // Lab units per pixel of offset from the previous row
 constexpr double kRoiMarginFrac = 0.125;
 constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
+constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
 constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
 
 int odd(double v) {
@@ -158,21 +159,23 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
 
   // --- Texture: local standard deviation of the Lab colour. Sky and clouds are smooth; leaves, bark and twigs
   // are not. This is what separates a grey crown from a grey sky when hue does not.
-  // All three channels: a sky and a ground of the same lightness still differ in hue at the horizon.
-  cv::Mat var(H, W, CV_32F, cv::Scalar(0));
+  // `tex` on L; `tex_lab` on all three channels, for the sky seeds: a sky and a ground of the same
+  // lightness still differ in hue at the horizon, so the seeds do not run into the ground.
+  cv::Mat var(H, W, CV_32F, cv::Scalar(0)), tex, tex_lab;
   for (int c = 0; c < 3; ++c) {
     cv::Mat ch, mean, mean2;
     cv::extractChannel(lab, ch, c);
     cv::boxFilter(ch, mean, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
     cv::boxFilter(ch.mul(ch), mean2, CV_32F, cv::Size(kTextureWindow, kTextureWindow));
-    var += cv::max(mean2 - mean.mul(mean), 0.0);
+    const cv::Mat v = cv::max(mean2 - mean.mul(mean), 0.0);
+    if (c == 0) cv::sqrt(v, tex);
+    var += v;
   }
-  cv::Mat tex;
-  cv::sqrt(var, tex);
+  cv::sqrt(var, tex_lab);
 
   // --- Sky seeds: smooth regions touching the top edge, or a side edge in the upper half (a crown
   // cut by the top of the frame still has sky beside it).
-  cv::Mat smooth = tex < kSkySeedTexture;
+  cv::Mat smooth = tex_lab < kSkySeedTexture;
   cv::Mat labels, stats, centroids;
   int n = cv::connectedComponentsWithStats(smooth, labels, stats, centroids, 4, CV_32S);
   std::vector<char> seed_label(static_cast<std::size_t>(n), 0);
@@ -332,7 +335,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
           break;
         }
     // A running maximum over a few columns: leafless crowns are ragged.
-    const int r = std::max(1, W / 100);
+    const int r = std::max(1, W / 50);
     std::vector<double> prof(static_cast<std::size_t>(W), 0);
     for (int x = b0.x; x < b0.x + b0.width; ++x)
       for (int k = std::max(b0.x, x - r); k <= std::min(b0.x + b0.width - 1, x + r); ++k)
@@ -362,7 +365,8 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       return x;
     };
     const int xl = walk(-1), xr = walk(1);
-    if (xl > b0.x || xr < b0.x + b0.width - 1) {
+    // A narrow slice is a notch in one ragged crown, not a tree of its own.
+    if ((xl > b0.x || xr < b0.x + b0.width - 1) && xr - xl + 1 >= kMinSplitWidthFrac * b0.width) {
       cv::Mat other = tree.clone();
       other.colRange(xl, xr + 1).setTo(0);
       rival |= other;
