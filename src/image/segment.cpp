@@ -117,7 +117,7 @@ std::vector<Cluster> cluster_sky(const std::vector<cv::Vec3f>& samples, int k) {
 
 std::string no_sky_error() {
   return "no tree found: no smooth sky along the top or sides of the photo to separate the tree from; "
-         "give --box X0,Y0,X1,Y1 around the tree or --pick X,Y on it, or draw a mask in `treerecon view PHOTO`";
+         "give --box X0,Y0,X1,Y1 around the tree, or draw a mask in `treerecon view PHOTO`";
 }
 
 float median_of(std::vector<float>& v) {

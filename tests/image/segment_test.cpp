@@ -240,7 +240,6 @@ TEST(MaskSegment, NoSkyGivesAnErrorThatSaysWhatToDo) {
   } catch (const InputError& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("--box"), std::string::npos) << what;
-    EXPECT_NE(what.find("--pick"), std::string::npos) << what;
     EXPECT_NE(what.find("treerecon view"), std::string::npos) << what;
   }
 }
