@@ -48,10 +48,10 @@ constexpr double kMaxTrunkWidthFrac = 0.1;  // of the tree height: the widest tr
 constexpr double kTrunkGapFrac = 0.02;      // of the height: this many rows like their flanks end the trunk
 constexpr double kTrunkContrast = 8.0;      // Lab distance of the trunk strip from its flanks
 constexpr double kTrunkLeanCost = 0.5;      // Lab units per pixel of offset from the previous row
-constexpr double kRoiMarginFrac = 0.125;
+constexpr double kRoiMarginFrac = 0.125;    // of the tree box: margin GrabCut sees around the tree
 constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
 constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
-constexpr int kGrabCutSize = 240;           // px: longer side of the region GrabCut runs on    // of the tree box: margin GrabCut sees around the tree
+constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
 
 int odd(double v) {
   int k = std::max(1, static_cast<int>(std::lround(v)));
