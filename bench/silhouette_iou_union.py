@@ -15,7 +15,9 @@ import sys
 import cv2
 import numpy as np
 
-sys.path.insert(0, "/work/shared/eval")
+import os  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "eval"))
 import silhouette_iou as ref  # noqa: E402
 from meshio_eval import read_mesh  # noqa: E402
 

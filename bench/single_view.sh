@@ -99,7 +99,7 @@ error_of() { grep -E '^error: ' "$1" | tail -n 1 | oneline; }
   echo "cpu	$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ //'), $(nproc) cores"
 } > "$out/run_info.txt"
 runs="$out/runs.tsv"
-printf 'name\tinput\tkind\texit\twall_s\tpeak_kb\tload1\terror\tsilhouette_iou\treference\tmask_iou\twarnings\n' > "$runs"
+printf 'name\tinput\tkind\texit\twall_s\tpeak_kb\tload1\terror\tsilhouette_iou\treference\tmask_iou\twarnings\tsilhouette_iou_union\n' > "$runs"
 
 echo "single_view: ${#selected[@]} inputs, binary $cli, outputs in $out (load average $(cut -d' ' -f1-3 /proc/loadavg))"
 for in in "${selected[@]}"; do
@@ -120,7 +120,7 @@ for in in "${selected[@]}"; do
   [ "$rc" -eq 0 ] || [ -n "$err" ] || err="exit $rc: $(grep -v '^[[:space:]]*$' "$out/$name.stderr" | tail -n 1 | oneline)"
 
   # 2-3. The mask and volume, then the tree with its preview and report.
-  siou=""; ref=""; mi=""; warn=""
+  siou=""; siou_u=""; ref=""; mi=""; warn=""
   if [ "$rc" -eq 0 ]; then
     "$cli" volume "$in" -o "$out/${name}_volume.json" --mask-out "$out/${name}_mask.png" \
       --preview "$out/${name}_volume.png" --preview-size 384x512 --quiet > /dev/null 2> "$tmp/volume.stderr"
@@ -132,16 +132,20 @@ for in in "${selected[@]}"; do
     if [ -s "$out/$name.obj" ] && [ -s "$target" ]; then
       siou="$("$py" "$sil" "$target" "$out/$name.obj" --json --save "$out/${name}_silhouette.png" 2>/dev/null |
         "$py" -c 'import json,sys; print(round(json.load(sys.stdin)["iou"], 4))' 2>/dev/null)"
+      # The same fit with every triangle filled on its own (the yardstick's one fillPoly call
+      # fills by the even-odd rule: see bench/silhouette_iou_union.py).
+      siou_u="$("$py" "$root/bench/silhouette_iou_union.py" "$target" "$out/$name.obj" --json 2>/dev/null |
+        "$py" -c 'import json,sys; print(round(json.load(sys.stdin)["iou"], 4))' 2>/dev/null)"
     fi
     ref="$(reference_for "$name")"
     if [ "$kind" = photo ] && [ -n "$ref" ] && [ -s "$out/${name}_mask.png" ]; then
       mi="$("$py" "$miou" "$out/${name}_mask.png" "$ref" 2>/dev/null | grep -Eo '[0-9]+\.[0-9]+' | head -n 1)"
     fi
   fi
-  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$in" "$kind" "$rc" "$wall" "$kb" "$load1" "$err" \
-    "$siou" "$ref" "$mi" "$warn" >> "$runs"
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$in" "$kind" "$rc" "$wall" "$kb" "$load1" "$err" \
+    "$siou" "$ref" "$mi" "$warn" "$siou_u" >> "$runs"
   if [ "$rc" -eq 0 ]; then
-    echo "  $name ($kind): ${wall} s, silhouette IoU ${siou:-?}$( [ -n "$mi" ] && echo ", mask IoU $mi")"
+    echo "  $name ($kind): ${wall} s, silhouette IoU ${siou:-?} (union fill ${siou_u:-?})$( [ -n "$mi" ] && echo ", mask IoU $mi")"
   else
     echo "  $name ($kind): exit $rc: $err"
   fi

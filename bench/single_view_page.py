@@ -189,7 +189,13 @@ def main():
     med, worst = stat(sil_masks)
     good = med is not None and med >= SIL_IOU_MEDIAN and worst >= SIL_IOU_WORST
     L.append(f"| grown tree vs its mask (`masks/`, summer, defaults): silhouette IoU ≥ {SIL_IOU_MEDIAN} median, "
-             f"≥ {SIL_IOU_WORST} worst | {len(sil_masks)} masks: median {fmt(med, 3)}, worst {fmt(worst, 3)} | {verdict(good)} |")
+             f"≥ {SIL_IOU_WORST} worst (`silhouette_iou.py`) | {len(sil_masks)} masks: median {fmt(med, 3)}, worst {fmt(worst, 3)} | {verdict(good)} |")
+    sil_u = [num(r.get("silhouette_iou_union")) or 0.0 for r in masks]
+    med, worst = stat(sil_u)
+    good = med is not None and med >= SIL_IOU_MEDIAN and worst >= SIL_IOU_WORST
+    L.append(f"| the same, every triangle filled on its own (`bench/silhouette_iou_union.py`; the yardstick's single "
+             f"`cv2.fillPoly` call fills by the even-odd rule, so the front and back of a tube cancel) "
+             f"| {len(sil_u)} masks: median {fmt(med, 3)}, worst {fmt(worst, 3)} | {verdict(good)} |")
     sp = [num(r["silhouette_iou"]) or 0.0 for r in photos if ok(r)]
     med, worst = stat(sp)
     L.append(f"| (informative) grown tree vs the automatic mask, photos | {len(sp)} photos: median {fmt(med, 3)}, "
@@ -203,14 +209,15 @@ def main():
     L.append("")
     L.append("## Every input")
     L.append("")
-    L.append("| input | kind | result | wall s | peak MB | mask IoU vs reference | tree silhouette IoU | mask confidence | triangles | warnings |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    L.append("| input | kind | result | wall s | peak MB | mask IoU vs reference | tree silhouette IoU | union fill | mask confidence | triangles | warnings |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         link = f"[{r['name']}]({os.path.relpath(r['picture'], os.path.dirname(page))})" if r["picture"] else r["name"]
         res = "tree" if ok(r) else clean_error(r)
         kb = num(r["peak_kb"])
         L.append(f"| {link} | {r['kind']} | {res} | {fmt(num(r['wall_s']))} | {fmt(kb / 1024 if kb else None, 0)} "
-                 f"| {fmt(num(r['mask_iou']), 3)} | {fmt(num(r['silhouette_iou']), 3)} | {fmt(r['confidence'])} "
+                 f"| {fmt(num(r['mask_iou']), 3)} | {fmt(num(r['silhouette_iou']), 3)} | {fmt(num(r.get('silhouette_iou_union')), 3)} "
+                 f"| {fmt(r['confidence'])} "
                  f"| {r['triangles'] if r['triangles'] is not None else '—'} | {(r['warnings'] or '').replace('|', chr(92) + '|')} |")
     L.append("")
     with open(page, "w") as f:

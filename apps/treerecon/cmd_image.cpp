@@ -24,6 +24,11 @@ const bool registered = register_command(
       sub.add_flag("--mask", *force_mask, "Treat INPUT as a mask (grey levels >= 50 % are tree)");
       add_mask_options(sub, *mask_args);
       sub.add_option("--mask-out", *mask_out, "Write the cleaned silhouette mask (PNG)");
+      sub.add_option("--tree", a->tree,
+                     "silhouette: limbs, trunk(s) and crown from the mask's medial axis, so the tree's front view is the "
+                     "mask; volume: the species' growth model grown inside the bounding volume (branching by species)")
+          ->check(CLI::IsMember({"silhouette", "volume"}))
+          ->default_val("silhouette");
       return [a, input, height, force_mask, mask_args, mask_out](Context& ctx) {
         check_grow_outputs(*a);
         ctx.progress.begin("image: silhouette");

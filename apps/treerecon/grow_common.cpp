@@ -114,7 +114,7 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
     auto s = ctx.report.stage("growth");
     ctx.progress.begin("grow: " + a.species + ", " + a.season + ", seed " + std::to_string(a.seed));
     try {
-      if (mask && volume.scale_m_per_px > 0) {
+      if (mask && volume.scale_m_per_px > 0 && a.tree == "silhouette") {
         // A silhouette: the tree is built from its medial axis so its front view is the mask
         // (see silhouette_tree.h); the volume gives the frame and the crown-fill metric.
         SilhouetteRaster raster{mask->width, mask->height, &mask->pixels};

@@ -18,6 +18,9 @@ struct GrowArgs {
   std::string preview, splines, volume_out;
   bool lod = false;
   double leaf_density = 1.0, leaf_size = 1.0;
+  // With a silhouette: "silhouette" builds the tree from the mask's medial axis (its front view
+  // is the mask); "volume" grows the species' growth model inside the bounding volume.
+  std::string tree = "silhouette";
 };
 
 // Adds the options both commands share to `sub`.

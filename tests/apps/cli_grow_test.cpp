@@ -55,6 +55,28 @@ TEST(CliImage, MaskToTreeMeetsTheSilhouetteTargetAndIsDeterministic) {
   EXPECT_EQ(nlohmann::json::parse(win)["metrics"]["leaf_cards"], 0);
 }
 
+TEST(CliImage, TreeVolumeGrowsTheSpeciesModelInsideTheVolume) {
+  const auto dir = test::temp_dir();
+  const auto run = [&](const std::string& species, const std::string& tree) {
+    const std::string rep = (dir / (species + "_" + tree + ".json")).string();
+    const auto r = run_cli("--quiet image " + example("tree_mask.png") + " -o " + (dir / (species + "_" + tree + ".glb")).string() +
+                           " --species " + species + " --tree " + tree + " --report " + rep);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream in(rep);
+    return nlohmann::json::parse(in)["metrics"];
+  };
+  const auto oak = run("oak", "volume"), birch = run("birch", "volume"), sil = run("oak", "silhouette");
+  // The growth model, not the silhouette builder: no silhouette/* figures, species-specific branching.
+  EXPECT_FALSE(oak.contains("silhouette"));
+  EXPECT_TRUE(sil.contains("silhouette"));
+  EXPECT_GT(oak["growth"]["cycles"].get<int>(), 0);
+  EXPECT_NE(oak["skeleton"]["nodes"], birch["skeleton"]["nodes"]);
+  EXPECT_GT(oak["iou_mask"].get<double>(), 0.7);
+  const auto r = run_cli("--quiet image " + example("tree_mask.png") + " -o " + (dir / "x.glb").string() + " --tree bush");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_FALSE(fs::exists(dir / "x.glb"));
+}
+
 TEST(CliImage, BadInputsWriteNothing) {
   const auto dir = test::temp_dir();
   const std::string out = (dir / "t.glb").string();
