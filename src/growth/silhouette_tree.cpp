@@ -15,6 +15,8 @@ namespace treerecon {
 namespace {
 
 // A medial radius this many times the thinnest wood below it is a foliage mass, not a limb.
+// Trunk widths above the root over which the trunk is kept straight (see the foot below).
+constexpr double kStraightFootWidths = 1.0;
 constexpr double kBlobTrunkRatio = 2.0;
 constexpr double kMinBlobRadiusPx = 4.0;
 // Medial-axis spurs shorter than the radius at their junction (plus this) are boundary noise.
@@ -843,6 +845,27 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
         r = is_twig[u] ? std::min(r, kTwigRadius * leaf_len * std::pow(q[u], 1.0 / e))
                        : std::min(r, (din_node[u] - kEdgeOffsetPx) * scale);
         nd.radius = std::max(min_r, std::min(r, pr));
+      }
+    }
+  }
+  // The trunk leaves the ground straight: the medial axis of a flared foot hooks into one of its
+  // corners, so the chain above the root, up to kStraightFootWidths trunk widths or the first
+  // fork (several stems keep theirs), is put on the line from the root to where it ends.
+  if (!crown_only) {
+    const double y_root = sk.node(root_node).position.y();
+    const double reach = kStraightFootWidths * 2.0 * trunk_r_px * scale;
+    std::vector<int> chain{trace_anchor};
+    while (sk.node(chain.back()).children.size() == 1) {
+      const int c = sk.node(chain.back()).children.front();
+      chain.push_back(c);
+      if (sk.node(c).position.y() - y_root >= reach) break;
+    }
+    const Eigen::Vector3d a = sk.node(chain.front()).position, b = sk.node(chain.back()).position;
+    if (chain.size() >= 3 && b.y() > a.y()) {
+      for (std::size_t k = 1; k + 1 < chain.size(); ++k) {
+        Eigen::Vector3d& p = sk.node(chain[k]).position;
+        const double t = std::clamp((p.y() - a.y()) / (b.y() - a.y()), 0.0, 1.0);
+        p = a + t * (b - a);
       }
     }
   }
