@@ -14,9 +14,9 @@ namespace treerecon {
 
 namespace {
 
-// A medial radius this many times the thinnest wood below it is a foliage mass, not a limb.
 // Trunk widths above the root over which the trunk is kept straight (see the foot below).
 constexpr double kStraightFootWidths = 1.0;
+// A medial radius this many times the thinnest wood below it is a foliage mass, not a limb.
 constexpr double kBlobTrunkRatio = 2.0;
 constexpr double kMinBlobRadiusPx = 4.0;
 // Medial-axis spurs shorter than the radius at their junction (plus this) are boundary noise.

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "image/cv_mask.h"
 #include "treerecon/core/error.h"
 
 namespace treerecon {
@@ -67,9 +68,7 @@ Mask run(const RgbImage& photo, cv::Mat& img, cv::Mat& gc, cv::Rect roi, int ite
   } else {
     up = fg;
   }
-  Mask out(photo.width, photo.height);
-  std::copy(up.datastart, up.dataend, out.pixels.begin());
-  return out;
+  return detail::mat_to_mask(up);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "image/cv_mask.h"
 #include "treerecon/core/error.h"
 
 namespace treerecon {
@@ -25,21 +26,9 @@ constexpr double kHoleFraction = 0.0005;
 constexpr double kSoftMaskGrey = 0.99, kSoftMaskBinary = 0.85;
 constexpr int kGreyChroma = 16, kBinaryMargin = 32;
 
-cv::Mat as_mat(const Mask& m) {
-  return cv::Mat(m.height, m.width, CV_8UC1, const_cast<std::uint8_t*>(m.pixels.data())).clone();
-}
-Mask from_mat(const cv::Mat& m) {
-  Mask out(m.cols, m.rows);
-  for (int y = 0; y < m.rows; ++y) {
-    const std::uint8_t* row = m.ptr<std::uint8_t>(y);
-    for (int x = 0; x < m.cols; ++x) out.set(x, y, row[x] != 0);
-  }
-  return out;
-}
-int odd(double v) {
-  int k = std::max(1, static_cast<int>(std::lround(v)));
-  return k % 2 == 0 ? k + 1 : k;
-}
+using detail::mask_to_mat;
+using detail::mat_to_mask;
+using detail::odd_kernel;
 
 // An anti-aliased or RGB-saved drawn mask: grey everywhere and mostly black or white (photos,
 // even greyscale ones, have far fewer near-binary pixels; see docs/volume.md).
@@ -61,7 +50,7 @@ bool looks_like_soft_mask(const RgbImage& img) {
 }  // namespace
 
 Mask keep_grounded_component(const Mask& mask, int tolerance_px, std::vector<std::string>& warnings, int* components) {
-  cv::Mat m = as_mat(mask);
+  cv::Mat m = mask_to_mat(mask);
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(m, labels, stats, centroids, 8, CV_32S);
   std::size_t total = 0;
@@ -146,7 +135,7 @@ Mask clean_mask(const Mask& mask, double strength, const std::string& source, st
   if (area == 0) throw InputError(source, "the mask is empty (all black): no tree silhouette");
   if (frac > 0.97) throw InputError(source, "the mask is all white (" + std::to_string(static_cast<int>(frac * 100)) +
                                             " % foreground): no tree silhouette against a background");
-  cv::Mat m = as_mat(mask);
+  cv::Mat m = mask_to_mat(mask);
   int top = mask.height, bottom = -1;
   for (int y = 0; y < mask.height; ++y)
     for (int x = 0; x < mask.width; ++x)
@@ -159,9 +148,9 @@ Mask clean_mask(const Mask& mask, double strength, const std::string& source, st
   // smooths the ragged edge, so radii measured row by row follow the crown's envelope.
   const auto ellipse = [](int k) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)); };
   if (strength > 0) {
-    cv::morphologyEx(m, m, cv::MORPH_CLOSE, ellipse(odd(std::max(3.0, 0.025 * h * strength))));
-    cv::morphologyEx(m, m, cv::MORPH_OPEN, ellipse(odd(std::max(3.0, 0.006 * h * strength))));
-    cv::medianBlur(m, m, std::min(9, odd(std::max(3.0, 0.008 * h * strength))));
+    cv::morphologyEx(m, m, cv::MORPH_CLOSE, ellipse(odd_kernel(std::max(3.0, 0.025 * h * strength))));
+    cv::morphologyEx(m, m, cv::MORPH_OPEN, ellipse(odd_kernel(std::max(3.0, 0.006 * h * strength))));
+    cv::medianBlur(m, m, std::min(9, odd_kernel(std::max(3.0, 0.008 * h * strength))));
   } else {
     // Drawn masks keep every pixel of the drawing (twigs one pixel wide included): specks are
     // dropped by component (keep_grounded_component) and only pinholes are filled, so drawn
@@ -180,7 +169,7 @@ Mask clean_mask(const Mask& mask, double strength, const std::string& source, st
       for (int x = 0; x < m.cols; ++x)
         if (fill[static_cast<std::size_t>(labels.at<int>(y, x))]) m.at<std::uint8_t>(y, x) = 255;
   }
-  Mask cleaned = keep_grounded_component(from_mat(m), std::max(2, static_cast<int>(0.02 * h)), warnings, components);
+  Mask cleaned = keep_grounded_component(mat_to_mask(m), std::max(2, static_cast<int>(0.02 * h)), warnings, components);
   const std::size_t kept = cleaned.count();
   int ktop = cleaned.height, kbottom = -1;
   for (int y = 0; y < cleaned.height; ++y)

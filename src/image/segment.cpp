@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "image/cv_mask.h"
 #include "treerecon/core/error.h"
 #include "treerecon/image/grabcut.h"
 #include "treerecon/image/mask.h"
@@ -53,19 +54,8 @@ constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this l
 constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
 constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
 
-int odd(double v) {
-  int k = std::max(1, static_cast<int>(std::lround(v)));
-  return k % 2 == 0 ? k + 1 : k;
-}
-
-Mask to_mask(const cv::Mat& m) {
-  Mask out(m.cols, m.rows);
-  for (int y = 0; y < m.rows; ++y) {
-    const std::uint8_t* row = m.ptr<std::uint8_t>(y);
-    for (int x = 0; x < m.cols; ++x) out.set(x, y, row[x] != 0);
-  }
-  return out;
-}
+using detail::mat_to_mask;
+using detail::odd_kernel;
 
 // Deterministic k-means (Lloyd) on Lab samples, seeded at evenly spaced L quantiles.
 struct Cluster {
@@ -267,7 +257,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x)
       if (!sky.at<std::uint8_t>(y, x) && y < horizon[static_cast<std::size_t>(x)]) above.at<std::uint8_t>(y, x) = 255;
-  const auto join = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(odd(kJoinFrac * H), odd(kJoinFrac * H)));
+  const auto join = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(odd_kernel(kJoinFrac * H), odd_kernel(kJoinFrac * H)));
   cv::Mat joined;
   cv::morphologyEx(above, joined, cv::MORPH_CLOSE, join);
   for (int y = 0; y < H; ++y)
@@ -643,7 +633,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   } else {
     up = fg;
   }
-  result.mask = to_mask(up);
+  result.mask = mat_to_mask(up);
   return result;
 }
 

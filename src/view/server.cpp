@@ -19,6 +19,7 @@
 
 #include "treerecon/cloud/clean.h"
 #include "treerecon/core/error.h"
+#include "treerecon/core/png.h"
 #include "treerecon/core/file.h"
 #include "treerecon/core/random.h"
 #include "treerecon/eval/surface_distance.h"
@@ -246,7 +247,6 @@ struct ViewServer::Impl {
   // holds the photo, its working copy and several masks: bounded memory on a small machine).
   std::map<std::string, std::shared_ptr<const RgbImage>> photos;
   std::mutex mask_mutex;
-  std::atomic<int> next_temp{0};
   std::string mask_photo;  // the first photo given on the command line: the page opens the mask tool with it
 
   std::mutex job_mutex;
@@ -742,31 +742,14 @@ Mask ViewServer::Impl::request_mask(const nlohmann::json& body, const char* key,
   if (static_cast<int>(size->first) != img.width || static_cast<int>(size->second) != img.height)
     throw InputError("mask", "the mask is " + std::to_string(size->first) + " x " + std::to_string(size->second) +
                                  ", the photo " + std::to_string(img.width) + " x " + std::to_string(img.height));
-  // load_image reads files: decode through a temporary file in the cache folder.
-  const fs::path tmp = cache_dir / ("mask-" + std::to_string(next_temp++) + ".png");
-  LoadedImage li;
-  try {
-    write_file_atomically(tmp.string(), [&](std::ostream& o) {
-      o.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    });
-    li = load_image(tmp.string());
-  } catch (const InputError& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw InputError("mask", e.detail());
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  std::error_code ec;
-  fs::remove(tmp, ec);
+  // Decoded in memory (8-bit RGBA; grey and 16-bit PNGs are expanded): tree = light and opaque.
+  const png::Rgba rgba = png::decode_rgba(bytes);
+  if (rgba.width != img.width || rgba.height != img.height) throw InputError("mask", "the mask PNG cannot be decoded");
   Mask m(img.width, img.height);
-  const auto& px = li.rgb.pixels;
   for (std::size_t i = 0; i < m.pixels.size(); ++i) {
-    const int grey = px[3 * i] + px[3 * i + 1] + px[3 * i + 2];
-    const bool opaque = !li.has_transparency || li.alpha.pixels[i] != 0;
-    m.pixels[i] = grey >= 3 * 128 && opaque ? 255 : 0;
+    const std::uint8_t* px = &rgba.pixels[4 * i];
+    const int grey = px[0] + px[1] + px[2];
+    m.pixels[i] = grey >= 3 * 128 && px[3] >= 128 ? 255 : 0;
   }
   return m;
 }
