@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "treerecon/cloud/kd_tree.h"
+
 namespace treerecon {
 
 double point_segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -78,6 +80,54 @@ SkeletonAccuracy compare_to_axes(const Skeleton& skeleton, const std::vector<Axi
   }
   acc.precision = acc.skeleton_length > 0 ? good / acc.skeleton_length : 0.0;
   return acc;
+}
+
+SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
+                                 const SkeletonSupportOptions& o) {
+  SkeletonSupport out;
+  std::vector<Eigen::Vector3f> points;
+  points.reserve(cloud.size());
+  for (const auto& p : cloud.positions()) {
+    if (p.allFinite()) points.push_back(p);
+  }
+  out.points = points.size();
+  // Samples along the edges, relative to the cloud's origin, each with its tolerance.
+  std::vector<Eigen::Vector3f> samples;
+  std::vector<float> tolerance;
+  std::vector<double> weight;
+  for (const auto& s : skeleton_segments(skeleton)) {
+    sample_segment(s, o.step, [&](const Eigen::Vector3d& p, double w) {
+      samples.push_back((p - cloud.origin()).cast<float>());
+      tolerance.push_back(static_cast<float>(std::max(o.floor, o.radius_factor * s.radius)));
+      weight.push_back(w);
+    });
+  }
+  if (samples.empty() || points.empty()) return out;
+
+  const KdTree cloud_tree(points);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    out.length += weight[i];
+    const float d2 = cloud_tree.nearest(samples[i]).second;
+    if (d2 > tolerance[i] * tolerance[i]) out.off_points_length += weight[i];
+  }
+  out.off_points_share = out.length > 0 ? out.off_points_length / out.length : 0.0;
+
+  const KdTree sample_tree(samples);
+  const std::size_t k = static_cast<std::size_t>(std::max(1, o.coverage_k));
+  std::vector<std::uint32_t> idx(k);
+  std::vector<float> d2(k);
+  std::size_t covered = 0;
+  for (const auto& p : points) {
+    const std::size_t n = sample_tree.knn(p, k, idx.data(), d2.data());
+    for (std::size_t j = 0; j < n; ++j) {
+      if (d2[j] <= tolerance[idx[j]] * tolerance[idx[j]]) {
+        ++covered;
+        break;
+      }
+    }
+  }
+  out.coverage = static_cast<double>(covered) / static_cast<double>(points.size());
+  return out;
 }
 
 }  // namespace treerecon

@@ -10,6 +10,7 @@
 #include "treerecon/cloud/filters.h"
 #include "treerecon/cloud/kd_tree.h"
 #include "treerecon/core/error.h"
+#include "treerecon/skeleton/compare.h"
 #include "treerecon/skeleton/graph_skeleton.h"
 #include "treerecon/skeleton/l1_medial.h"
 #include "treerecon/skeleton/skeleton_graph.h"
@@ -170,6 +171,13 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
     s = finish_skeleton(graph, cloud, tree, fo, source);
   }
   report_skeleton(s, report);
+  {
+    // Support by the points (#17: no edge across empty space, coverage of the points).
+    auto stage = report.stage("skeleton/support");
+    const SkeletonSupport sup = skeleton_support(s, cloud);
+    report.set("skeleton/off_points_share", sup.off_points_share);
+    report.set("skeleton/point_coverage", sup.coverage);
+  }
   return s;
 }
 

@@ -72,6 +72,34 @@ TEST(Skeletonize, GraphMethodRecoversSyntheticAxes) {
   }
 }
 
+// Known answer: points on a vertical cylinder (r 0.1 m, 0..2 m) at a georeferenced origin, a
+// skeleton up its axis (1 m of it runs on above the top, across empty space), and 100 points
+// far from any axis.
+TEST(SkeletonSupport, MeasuresLengthAcrossEmptySpaceAndPointCoverage) {
+  PointCloud cloud;
+  const Eigen::Vector3d origin(400000.0, 6000000.0, 50.0);
+  cloud.set_origin(origin);
+  constexpr int kRings = 200, kPerRing = 40;
+  for (int i = 0; i < kRings; ++i) {
+    for (int j = 0; j < kPerRing; ++j) {
+      const double a = 2 * M_PI * j / kPerRing, z = 2.0 * (i + 0.5) / kRings;
+      cloud.add_world(origin + Eigen::Vector3d(0.1 * std::cos(a), 0.1 * std::sin(a), z));
+    }
+  }
+  for (int i = 0; i < 100; ++i) cloud.add_world(origin + Eigen::Vector3d(2.0, 0.01 * i, 1.0));
+  Skeleton s;
+  int parent = -1;
+  for (int i = 0; i <= 30; ++i) parent = s.add_node(origin + Eigen::Vector3d(0, 0, 0.1 * i), 0.1, parent);
+  const SkeletonSupport sup = skeleton_support(s, cloud);
+  // The axis is 0.1 m from the wall (within 2 r = 0.2 m) up to z = 2 + sqrt(0.2^2 - 0.1^2).
+  const double supported = 2.0 + std::sqrt(0.2 * 0.2 - 0.1 * 0.1);
+  EXPECT_NEAR(sup.length, 3.0, 1e-6);
+  EXPECT_NEAR(sup.off_points_length, 3.0 - supported, 0.02);
+  EXPECT_NEAR(sup.off_points_share, (3.0 - supported) / 3.0, 0.01);
+  EXPECT_EQ(sup.points, static_cast<std::size_t>(kRings * kPerRing + 100));
+  EXPECT_NEAR(sup.coverage, static_cast<double>(kRings * kPerRing) / (kRings * kPerRing + 100), 1e-9);
+}
+
 TEST(Skeletonize, RootStaysInTheTrunkWhenAJunctionIsLowOnTheStem) {
   // Seed 5 at 20k points: a junction zone reached the root, and the rebuild extrapolated the
   // root along the tangent three nodes past it, which pointed along the junction: the root went

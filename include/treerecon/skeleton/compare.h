@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include "treerecon/core/point_cloud.h"
 #include "treerecon/core/skeleton.h"
 
 namespace treerecon {
@@ -31,6 +32,31 @@ SkeletonAccuracy compare_to_axes(const Skeleton& skeleton, const std::vector<Axi
 
 // The skeleton's edges as segments (radius = mean of the two node radii).
 std::vector<AxisSegment> skeleton_segments(const Skeleton& skeleton);
+
+// How well a skeleton is supported by the cloud it was built from (no reference needed):
+//   off_points_share = share of the skeleton length farther than max(floor, radius_factor x
+//                      the local radius) from every point (an edge across empty space),
+//   coverage         = share of the points within that distance of the skeleton.
+// The skeleton is sampled every `step`; coverage checks each point's `coverage_k` nearest
+// samples (exact unless a thick axis has more than k nearer thin-branch samples).
+// O((samples + points) log) with two k-d trees.
+struct SkeletonSupportOptions {
+  double floor = 0.05;         // m: the #17 criterion max(5 cm, 2 r)
+  double radius_factor = 2.0;
+  double step = 0.01;          // m
+  int coverage_k = 8;
+};
+
+struct SkeletonSupport {
+  double off_points_share = 0.0;
+  double off_points_length = 0.0;  // m
+  double length = 0.0;             // m, sampled skeleton length
+  double coverage = 0.0;
+  std::size_t points = 0;          // finite points counted in coverage
+};
+
+SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
+                                 const SkeletonSupportOptions& options = {});
 
 // Distance from p to the segment [a, b].
 double point_segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b);
