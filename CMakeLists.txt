@@ -39,7 +39,7 @@ endif()
 
 # Modules, in dependency order. One static library per folder under src/.
 treerecon_module(core DEPS Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF)
+treerecon_module(io DEPS treerecon::core TinyGLTF::TinyGLTF TBB::tbb)
 treerecon_module(mesh DEPS treerecon::core TBB::tbb)
 treerecon_module(image DEPS treerecon::core treerecon_opencv)
 treerecon_module(sdf DEPS treerecon::core treerecon::image TBB::tbb)

@@ -1,9 +1,11 @@
 // LAS 1.0-1.4 reader (ASPRS LAS specification 1.4 R15, public header block and point data
-// record formats 0-10). Coordinates: X = Xint * scale + offset. Extra bytes per record
-// (record length above the standard size) and VLR/EVLR contents are ignored.
+// record formats 0-10), and LAZ through laz_decoder.h (point formats 0-3, 6-8). Coordinates:
+// X = Xint * scale + offset. Extra bytes per record (record length above the standard size)
+// and VLR/EVLR contents (other than LASzip's) are ignored.
 #include <cmath>
 #include <cstring>
 
+#include "io/laz_decoder.h"
 #include "io/mapped_file.h"
 #include "io/readers.h"
 #include "treerecon/core/error.h"
@@ -26,18 +28,15 @@ T get(const std::uint8_t* data, std::size_t offset) {
 constexpr int kRecordSize[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
 constexpr int kRgbOffset[11] = {-1, -1, 20, 28, -1, 28, -1, 30, 30, -1, 30};
 
+// LASzip compresses point records 4-10 times; a header promising more than this many times
+// the compressed bytes is taken as corrupt rather than allocated for.
+constexpr std::uint64_t kMaxLazExpansion = 1000;
+
 std::string num(std::uint64_t v) { return std::to_string(v); }
 
 }  // namespace
 
-std::string laz_advice() {
-  return "LAZ (compressed LAS) is not supported; decompress it first, e.g. `laszip -i in.laz -o out.las` "
-         "(LAStools) or `pdal translate in.laz out.las` (PDAL)";
-}
-
-PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, const std::string& source,
-                                 const ReadOptions& options, ReadStats* stats) {
-  (void)options;  // LAS coordinates are integers: always finite
+LasHeader parse_las_header(const std::uint8_t* data, std::size_t size, const std::string& source) {
   if (size == 0) throw InputError(source, "empty file");
   if (size < 4 || std::memcmp(data, "LASF", 4) != 0) {
     throw InputError(source, "not a LAS file (the signature is not 'LASF')");
@@ -63,11 +62,9 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
   if (header_size > size) {
     throw InputError(source, "header size " + num(header_size) + " is larger than the file (" + num(size) + " bytes)");
   }
-  if (format_byte & 0xC0) {
-    throw InputError(source, "point data format " + std::to_string(format_byte) +
-                                 " has the compression bit set (LAZ data). " + laz_advice());
-  }
-  const int format = format_byte;
+  // LASzip marks compressed point data by setting bit 7 of the format byte (bit 6 in early files).
+  const bool compressed = (format_byte & 0xC0) != 0;
+  const int format = format_byte & 0x3F;
   if (format > 10) {
     throw InputError(source, "point data record format " + std::to_string(format) + " is not supported (LAS defines 0-10)");
   }
@@ -90,20 +87,59 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
     if (count == 0) count = get<std::uint32_t>(data, 107);
   }
   if (count == 0) throw InputError(source, "no points (the header's point count is 0)");
-  const std::size_t available = (size - point_offset) / record_length;
-  if (count > available) {
-    throw InputError(source, "truncated: the header promises " + num(count) + " points of " + num(record_length) +
-                                 " bytes but the file holds only " + num(available));
-  }
-  const double scale[3] = {get<double>(data, 131), get<double>(data, 139), get<double>(data, 147)};
-  const double offset[3] = {get<double>(data, 155), get<double>(data, 163), get<double>(data, 171)};
-  for (int k = 0; k < 3; ++k) {
-    const char axis = static_cast<char>('X' + k);
-    if (!std::isfinite(scale[k]) || scale[k] == 0) {
-      throw InputError(source, std::string(1, axis) + " scale factor " + std::to_string(scale[k]) + " is not usable");
+  if (!compressed) {
+    const std::size_t available = (size - point_offset) / record_length;
+    if (count > available) {
+      throw InputError(source, "truncated: the header promises " + num(count) + " points of " + num(record_length) +
+                                   " bytes but the file holds only " + num(available));
     }
-    if (!std::isfinite(offset[k])) throw InputError(source, std::string(1, axis) + " offset is not finite");
+  } else if (count / kMaxLazExpansion > (size - point_offset + 1) / record_length) {
+    throw InputError(source, "the header promises " + num(count) + " points of " + num(record_length) + " bytes, more than " +
+                                 std::to_string(kMaxLazExpansion) + " times the " + num(size - point_offset) +
+                                 " bytes of compressed point data (corrupt count)");
   }
+  LasHeader h;
+  h.minor = minor;
+  h.header_size = header_size;
+  h.vlr_count = get<std::uint32_t>(data, 100);
+  h.point_offset = point_offset;
+  h.format = format;
+  h.compressed = compressed;
+  h.record_length = record_length;
+  h.count = count;
+  for (int k = 0; k < 3; ++k) {
+    h.scale[k] = get<double>(data, 131 + 8 * static_cast<std::size_t>(k));
+    h.offset[k] = get<double>(data, 155 + 8 * static_cast<std::size_t>(k));
+    const char axis = static_cast<char>('X' + k);
+    if (!std::isfinite(h.scale[k]) || h.scale[k] == 0) {
+      throw InputError(source, std::string(1, axis) + " scale factor " + std::to_string(h.scale[k]) + " is not usable");
+    }
+    if (!std::isfinite(h.offset[k])) throw InputError(source, std::string(1, axis) + " offset is not finite");
+  }
+  return h;
+}
+
+std::vector<std::uint8_t> read_las_records(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                           LasHeader* header_out) {
+  const LasHeader h = parse_las_header(data, size, source);
+  if (header_out) *header_out = h;
+  if (h.compressed) return decode_laz_points(data, size, source, h);
+  const std::uint8_t* begin = data + h.point_offset;
+  return std::vector<std::uint8_t>(begin, begin + static_cast<std::size_t>(h.count) * h.record_length);
+}
+
+PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                 const ReadOptions& options, ReadStats* stats) {
+  (void)options;  // LAS coordinates are integers: always finite
+  const LasHeader h = parse_las_header(data, size, source);
+  std::vector<std::uint8_t> decoded;
+  if (h.compressed) decoded = decode_laz_points(data, size, source, h);
+  const std::uint8_t* records = h.compressed ? decoded.data() : data + h.point_offset;
+  const std::uint64_t count = h.count;
+  const int format = h.format;
+  const std::size_t record_length = h.record_length;
+  const double* scale = h.scale;
+  const double* offset = h.offset;
 
   const auto n = static_cast<std::size_t>(count);
   PointCloud cloud;
@@ -120,7 +156,7 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
   pos.resize(n);
   inten.resize(n);
   if (rgb_at >= 0) rgb16.resize(3 * n);
-  const std::uint8_t* rec = data + point_offset;
+  const std::uint8_t* rec = records;
   auto world = [&](const std::uint8_t* r) {
     return Eigen::Vector3d(get<std::int32_t>(r, 0) * scale[0] + offset[0], get<std::int32_t>(r, 4) * scale[1] + offset[1],
                            get<std::int32_t>(r, 8) * scale[2] + offset[2]);

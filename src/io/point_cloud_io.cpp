@@ -25,14 +25,13 @@ namespace {
 
 enum class CloudFormat { Ply, Xyz, Las };
 
-constexpr const char* kReadable = ".ply .xyz .txt .asc .csv .las";
+constexpr const char* kReadable = ".ply .xyz .txt .asc .csv .las .laz";
 
 CloudFormat format_for_reading(const std::string& path) {
   const std::string ext = file_extension(path);
   if (ext == "ply") return CloudFormat::Ply;
   if (ext == "xyz" || ext == "txt" || ext == "asc" || ext == "csv") return CloudFormat::Xyz;
-  if (ext == "las") return CloudFormat::Las;
-  if (ext == "laz") throw InputError(path, io::laz_advice());
+  if (ext == "las" || ext == "laz") return CloudFormat::Las;  // LAZ: the compression bit tells
   throw InputError(path, (ext.empty() ? std::string("no file extension") : "unknown point-cloud extension '." + ext + "'") +
                              " (supported: " + kReadable + ")");
 }

@@ -28,7 +28,4 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
 // sub-millimetre precision over the extent of a tree or plot (float spacing at 1 km is 0.06 mm).
 Eigen::Vector3d choose_origin(const Eigen::Vector3d& first);
 
-// What users should do with a LAZ file (there is no LAZ decoder in Debian 12).
-std::string laz_advice();
-
 }  // namespace treerecon::io

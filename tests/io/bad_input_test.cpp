@@ -82,15 +82,16 @@ TEST(BadInput, LasOffsetPastEnd) {
 }
 TEST(BadInput, LasFormat11) { expect_error("format11.las", "point data record format 11 is not supported (LAS defines 0-10)"); }
 TEST(BadInput, LasCompressedBit) {
-  expect_error("compressed.las", "point data format 131 has the compression bit set (LAZ data)");
-  expect_error("compressed.las", "`laszip -i in.laz -o out.las`");
+  expect_error("compressed.las",
+               "the point format's compression bit is set (LAZ) but there is no LASzip VLR (user id 'laszip encoded', "
+               "record 22204) among the 0 VLRs");
 }
 TEST(BadInput, EmptyLas) { expect_error("empty.las", "empty file"); }
-TEST(BadInput, Laz) {
-  expect_error("tree.laz", "decompress it first, e.g. `laszip -i in.laz -o out.las` (LAStools) or `pdal translate in.laz out.las`");
+TEST(BadInput, LazWithoutLaszipVlr) {
+  expect_error("tree.laz", "the point format's compression bit is set (LAZ) but there is no LASzip VLR");
 }
 TEST(BadInput, UnknownExtension) {
-  expect_error("cloud.e57", "unknown point-cloud extension '.e57' (supported: .ply .xyz .txt .asc .csv .las)");
+  expect_error("cloud.e57", "unknown point-cloud extension '.e57' (supported: .ply .xyz .txt .asc .csv .las .laz)");
 }
 TEST(BadInput, FolderInsteadOfFile) { expect_error("folder.ply", "is a folder, not a file", Kind::Io); }
 TEST(BadInput, MissingFile) { expect_error("does_not_exist.ply", "no such file", Kind::Io); }

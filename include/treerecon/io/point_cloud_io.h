@@ -2,8 +2,8 @@
 // Point-cloud readers and writers. The format follows the file extension:
 //   in:  .ply (ASCII, binary little/big endian, any property types), .xyz .txt .asc .csv
 //        (space/tab/comma separated, optional header line, extra columns ignored),
-//        .las (1.0-1.4, point formats 0-10, scale and offset applied). .laz is rejected with
-//        an error that says how to decompress it.
+//        .las (1.0-1.4, point formats 0-10, scale and offset applied), .laz (LASzip
+//        compressed LAS, point formats 0-3 and 6-8; decoded in memory, chunks in parallel).
 //   out: .ply (binary little endian), .xyz (ASCII x y z [nx ny nz]).
 // Errors: IoError (cannot open/read/write), InputError (malformed; names the line or element).
 #include <cstddef>
