@@ -27,6 +27,14 @@ if command -v npm >/dev/null 2>&1 && [ ! -f "$viewer_dir/node_modules/three/pack
     echo "setup-deps: viewer packages not installed (npm ci failed); treerecon view will lack three.js"
 fi
 
+# laz-perf (npm, WebAssembly): the reference LAZ decoder the LAZ tests and bench compare with;
+# optional: without it those tests skip.
+lazperf_dir="$(cd "$(dirname "$0")/.." && pwd)/tests/lazperf"
+if command -v npm >/dev/null 2>&1 && [ ! -f "$lazperf_dir/node_modules/laz-perf/package.json" ]; then
+  npm ci --prefix "$lazperf_dir" --no-audit --no-fund --loglevel=error ||
+    echo "setup-deps: laz-perf not installed (npm ci failed); the LAZ reference test will skip"
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
