@@ -6,8 +6,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <memory>
+
+#include <tbb/global_control.h>
 
 #include "../tests/io/las_builder.h"
+#include "io/laz_decoder.h"
 #include "treerecon/core/random.h"
 #include "treerecon/io/point_cloud_io.h"
 
@@ -106,6 +111,36 @@ void BM_ReadSharedLas(benchmark::State& state) {
   read_bench(state, path);
 }
 
+// LAZ decoding of the shared files: records only (read_las_records on the bytes in memory), so
+// it compares with laz-perf's decode loop (bench/laz_vs_lazperf.sh). Arg 0: threads (0 = all).
+const char* const kLazFiles[] = {"treels_spruce", "treels_pine", "treels_pine_plot", "lidr_forest_plot",
+                                 "pytreedb_oak_als_leafon"};
+
+void BM_DecodeLaz(benchmark::State& state) {
+  const std::string name = kLazFiles[state.range(0)];
+  const std::string path = std::string(TREERECON_SHARED_DATA) + "/laz/" + name + ".laz";
+  if (!fs::exists(path)) {
+    state.SkipWithError("shared data absent");
+    return;
+  }
+  std::ifstream in(path, std::ios::binary);
+  const std::vector<std::uint8_t> file{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const int threads = static_cast<int>(state.range(1));
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+  std::size_t points = 0;
+  for (auto _ : state) {
+    treerecon::io::LasHeader h;
+    const auto records = treerecon::io::read_las_records(file.data(), file.size(), path, &h);
+    points = h.count;
+    benchmark::DoNotOptimize(records.data());
+  }
+  state.SetLabel(name + (threads > 0 ? " 1 thread" : " all threads"));
+  state.counters["points"] = static_cast<double>(points);
+  state.counters["Mpoints/s"] =
+      benchmark::Counter(static_cast<double>(points) * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+}
+
 void write_bench(benchmark::State& state, const char* name, bool attributes, std::size_t n) {
   const PointCloud c = make_cloud(n, attributes);
   const std::string path = (bench_dir() / name).string();
@@ -120,6 +155,7 @@ BENCHMARK(BM_ReadPlyBinary)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_ReadXyz)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_ReadLas)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_ReadSharedLas)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DecodeLaz)->ArgsProduct({{0, 1, 2, 3, 4}, {1, 0}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_WritePlyBinary)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WriteXyz)->Unit(benchmark::kMillisecond);
 

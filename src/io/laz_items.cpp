@@ -262,8 +262,9 @@ void RgbV3::first(const std::uint8_t* raw, int context) {
 }
 
 void RgbV3::decode(std::uint8_t* out, int context) {
-  // As laz-rs (matching LASzip): a switch to a context used before keeps predicting from the
-  // previous context's last colour; a first switch copies it.
+  // As LASzip, laz-perf and laz-rs: `context` is the scanner channel on points where it
+  // changed and 0 on the others (Point14V3::decode); the models follow it, but the predicting
+  // colour moves to the new context only when that context is used for the first time.
   Rgb* last = &last_[last_context_];
   if (last_context_ != context) {
     last_context_ = context;
@@ -286,7 +287,7 @@ void NirV3::first(const std::uint8_t* raw, int context) {
 }
 
 void NirV3::decode(std::uint8_t* out, int context) {
-  std::uint16_t* last = &last_[last_context_];
+  std::uint16_t* last = &last_[last_context_];  // context switch as RgbV3::decode
   if (last_context_ != context) {
     last_context_ = context;
     if (!models_[context]) {
@@ -332,7 +333,7 @@ void BytesV3::first(const std::uint8_t* raw, int context) {
 }
 
 void BytesV3::decode(std::uint8_t* out, int context) {
-  std::vector<std::uint8_t>* last = &last_[last_context_];
+  std::vector<std::uint8_t>* last = &last_[last_context_];  // context switch as RgbV3::decode
   if (last_context_ != context) {
     last_context_ = context;
     if (!used_[context]) {
@@ -456,6 +457,7 @@ void Point14V3::read_gps(Context& c) {
 int Point14V3::decode(std::uint8_t* out) {
   ArithmeticDecoder& xy = layers[0].dec;
   Context* ctx = contexts_[current_].get();
+  bool switched = false;
   // Last point's return context: single (3) / first (1) / last (2) / intermediate (0), +4 if
   // its GPS time changed.
   {
@@ -471,6 +473,7 @@ int Point14V3::decode(std::uint8_t* out) {
         contexts_[channel]->init_from(ctx->last);
       }
       current_ = channel;
+      switched = true;
       ctx = contexts_[current_].get();
       ctx->last.flags = static_cast<std::uint8_t>((ctx->last.flags & ~0x30) | (channel << 4));
     }
@@ -542,6 +545,7 @@ int Point14V3::decode(std::uint8_t* out) {
     p.gps_changed = gps_changed;
   }
   const Point& p = ctx->last;
+  const int context = switched ? current_ : 0;
   store(out, p.x);
   store(out + 4, p.y);
   store(out + 8, p.z);
@@ -553,7 +557,7 @@ int Point14V3::decode(std::uint8_t* out) {
   store(out + 18, p.scan_angle);
   store(out + 20, p.source_id);
   store(out + 22, p.gps);
-  return current_;
+  return context;
 }
 
 }  // namespace treerecon::io::laz

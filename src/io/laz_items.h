@@ -118,7 +118,8 @@ class Point14V3 {
  public:
   static constexpr int kSize = 30;
   static constexpr int kLayers = 9;
-  // Returns the scanner channel: the context of the other items.
+  // Return the context of the other items: the first point's scanner channel; then the new
+  // channel on points where it changes and 0 on the others (LASzip resets it every point).
   int first(const std::uint8_t* raw);
   int decode(std::uint8_t* out);
   Layer layers[kLayers];  // xy+returns+channel, z, class, flags, intensity, angle, user, source, gps

@@ -24,11 +24,22 @@ inline bool lazperf_available() {
   return ok;
 }
 
-// The raw point records laz-perf decodes from `laz` (empty when it fails).
-inline std::vector<std::uint8_t> lazperf_decode(const std::string& laz, const std::filesystem::path& out) {
-  const std::string cmd = "node '" + lazperf_dir() + "/decode.js' '" + laz + "' '" + out.string() + "' > /dev/null 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return read_bytes(out.string());
+// The raw point records laz-perf decodes from each file in `laz` (one node run for all; an
+// empty vector for a file it fails on). Outputs go to `dir`.
+inline std::vector<std::vector<std::uint8_t>> lazperf_decode_all(const std::vector<std::string>& laz,
+                                                                 const std::filesystem::path& dir) {
+  std::string cmd = "node '" + lazperf_dir() + "/decode.js'";
+  std::vector<std::string> outs;
+  for (std::size_t i = 0; i < laz.size(); ++i) {
+    outs.push_back((dir / ("lazperf_" + std::to_string(i) + ".bin")).string());
+    std::filesystem::remove(outs.back());
+    cmd += " '" + laz[i] + "' '" + outs.back() + "'";
+  }
+  cmd += " > /dev/null 2>&1";
+  (void)std::system(cmd.c_str());
+  std::vector<std::vector<std::uint8_t>> result;
+  for (const auto& o : outs) result.push_back(std::filesystem::exists(o) ? read_bytes(o) : std::vector<std::uint8_t>{});
+  return result;
 }
 
 }  // namespace treerecon::test

@@ -17,19 +17,20 @@ namespace {
 
 TEST(LazReference, SharedFilesDecodeLikeLazPerf) {
   if (!test::lazperf_available()) GTEST_SKIP() << "node or tests/lazperf/node_modules/laz-perf absent";
-  int seen = 0;
+  std::vector<std::string> paths;
   for (const char* name : {"treels_spruce", "treels_pine", "treels_pine_plot", "lidr_forest_plot", "pytreedb_oak_als_leafon"}) {
     const std::string path = test::shared_data(std::string("laz/") + name + ".laz");
-    if (!std::filesystem::exists(path)) continue;
-    SCOPED_TRACE(path);
-    ++seen;
-    const auto file = test::read_bytes(path);
-    const auto ours = io::read_las_records(file.data(), file.size(), path);
-    const auto theirs = test::lazperf_decode(path, test::temp_dir() / (std::string(name) + ".bin"));
-    ASSERT_EQ(ours.size(), theirs.size());
-    EXPECT_TRUE(ours == theirs);
+    if (std::filesystem::exists(path)) paths.push_back(path);
   }
-  if (seen == 0) GTEST_SKIP() << "shared LAZ files absent";
+  if (paths.empty()) GTEST_SKIP() << "shared LAZ files absent";
+  const auto theirs = test::lazperf_decode_all(paths, test::temp_dir());
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    SCOPED_TRACE(paths[i]);
+    const auto file = test::read_bytes(paths[i]);
+    const auto ours = io::read_las_records(file.data(), file.size(), paths[i]);
+    ASSERT_EQ(ours.size(), theirs[i].size());
+    EXPECT_TRUE(ours == theirs[i]);
+  }
 }
 
 }  // namespace

@@ -1,0 +1,191 @@
+// LAZ round trips over varied formats: synthetic LAS files (formats 0-3 and 6-8, with and
+// without extra bytes, several chunks, scanner-channel switches, GPS time jumps) encoded by
+// io::encode_laz, then decoded by our decoder and by the reference laz-perf: both must give
+// the original records back, byte for byte.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "io/laz_decoder.h"
+#include "io/laz_encoder.h"
+#include "io/laz_reference.h"
+#include "las_builder.h"
+#include "test_util.h"
+#include "treerecon/core/error.h"
+#include "treerecon/core/random.h"
+
+namespace treerecon {
+namespace {
+
+struct Case {
+  int minor, format, extra;
+  std::size_t points;
+  std::uint32_t chunk;
+};
+
+// A LAS file whose every field varies the way scans vary: coordinates walk, returns cycle,
+// classes and flags change now and then, GPS time mostly steps regularly and sometimes jumps
+// (new sequences, returns to old ones), 14-format points switch scanner channels.
+std::vector<std::uint8_t> make_file(const Case& k, std::uint64_t seed) {
+  test::LasSpec spec;
+  spec.minor = k.minor;
+  spec.format = k.format;
+  spec.extra_bytes = k.extra;
+  std::vector<test::LasPoint> pts(k.points);
+  auto bytes = test::make_las(spec, pts);
+  std::uint32_t offset;
+  std::memcpy(&offset, bytes.data() + 96, 4);
+  std::uint16_t len;
+  std::memcpy(&len, bytes.data() + 105, 2);
+  Rng rng(seed);
+  auto put = [&](std::uint8_t* at, auto v) { std::memcpy(at, &v, sizeof(v)); };
+  std::int32_t x = 1000, y = -2000, z = 300;
+  double gps = 1.0e5;
+  double gps_other = 3.0e8;
+  int channel = 0, ret = 1, nret = 1;
+  std::uint16_t r = 100, g = 200, b = 300, nir = 50;
+  const bool p14 = k.format >= 6;
+  const int gps_at = p14 ? 22 : 20;
+  const int rgb_at = p14 ? 30 : (k.format == 2 ? 20 : 28);
+  const bool has_gps = p14 || k.format == 1 || k.format == 3;
+  const bool has_rgb = k.format == 2 || k.format == 3 || k.format == 7 || k.format == 8;
+  static constexpr int kStd[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
+  for (std::size_t i = 0; i < k.points; ++i) {
+    std::uint8_t* p = bytes.data() + offset + i * len;
+    x += static_cast<std::int32_t>(rng.uniform(-300.0, 300.0));
+    y += static_cast<std::int32_t>(rng.uniform(-300.0, 300.0));
+    z += static_cast<std::int32_t>(rng.uniform(-50.0, 50.0));
+    if (rng.uniform(0.0, 1.0) < 0.01) x += 2000000;  // a far jump
+    put(p, x);
+    put(p + 4, y);
+    put(p + 8, z);
+    put(p + 12, static_cast<std::uint16_t>(rng.uniform(0.0, 1.0) < 0.7 ? 1000 + (i % 7) : rng.uniform(0.0, 65535.0)));
+    if (++ret > nret) {
+      nret = 1 + static_cast<int>(rng.uniform(0.0, p14 ? 6.0 : 5.0));
+      ret = 1;
+    }
+    if (rng.uniform(0.0, 1.0) < 0.02) ret = static_cast<int>(rng.uniform(0.0, p14 ? 15.9 : 7.9));  // odd numbering
+    const bool new_pulse = ret == 1;
+    if (new_pulse) {
+      if (rng.uniform(0.0, 1.0) < 0.03) std::swap(gps, gps_other);  // back to another sequence
+      gps += rng.uniform(0.0, 1.0) < 0.9 ? 1.0e-5 : rng.uniform(0.0, 1.0) < 0.5 ? 3.7 : 1.0e7;
+    }
+    const std::uint8_t cls = static_cast<std::uint8_t>(rng.uniform(0.0, 1.0) < 0.9 ? 2 : rng.uniform(0.0, 31.0));
+    const std::uint8_t user = static_cast<std::uint8_t>(rng.uniform(0.0, 1.0) < 0.95 ? 7 : rng.uniform(0.0, 255.0));
+    const std::uint16_t source = static_cast<std::uint16_t>(rng.uniform(0.0, 1.0) < 0.98 ? 12 : rng.uniform(0.0, 65535.0));
+    const bool dir = rng.uniform(0.0, 1.0) < 0.5, edge = rng.uniform(0.0, 1.0) < 0.05;
+    if (p14) {
+      if (rng.uniform(0.0, 1.0) < 0.02) channel = static_cast<int>(rng.uniform(0.0, 3.99));
+      p[14] = static_cast<std::uint8_t>((nret << 4) | ret);
+      p[15] = static_cast<std::uint8_t>((edge ? 0x80 : 0) | (dir ? 0x40 : 0) | (channel << 4) |
+                                        (rng.uniform(0.0, 1.0) < 0.05 ? static_cast<int>(rng.uniform(0.0, 15.0)) : 0));
+      p[16] = cls;
+      p[17] = user;
+      put(p + 18, static_cast<std::int16_t>(rng.uniform(0.0, 1.0) < 0.8 ? -1200 : rng.uniform(-30000.0, 30000.0)));
+      put(p + 20, source);
+    } else {
+      p[14] = static_cast<std::uint8_t>((edge ? 0x80 : 0) | (dir ? 0x40 : 0) | (nret << 3) | ret);
+      p[15] = cls;
+      p[16] = static_cast<std::uint8_t>(static_cast<std::int8_t>(rng.uniform(0.0, 1.0) < 0.8 ? -12 : rng.uniform(-90.0, 90.0)));
+      p[17] = user;
+      put(p + 18, source);
+    }
+    if (has_gps) put(p + gps_at, gps);
+    if (has_rgb) {
+      if (rng.uniform(0.0, 1.0) < 0.3) {
+        r = static_cast<std::uint16_t>(r + rng.uniform(-600.0, 600.0));
+        g = static_cast<std::uint16_t>(rng.uniform(0.0, 1.0) < 0.2 ? r : g + rng.uniform(-600.0, 600.0));
+        b = static_cast<std::uint16_t>(rng.uniform(0.0, 1.0) < 0.2 ? r : b + rng.uniform(-300.0, 300.0));
+      }
+      put(p + rgb_at, r);
+      put(p + rgb_at + 2, g);
+      put(p + rgb_at + 4, b);
+    }
+    if (k.format == 8) {
+      if (rng.uniform(0.0, 1.0) < 0.3) nir = static_cast<std::uint16_t>(nir + rng.uniform(-900.0, 900.0));
+      put(p + 36, nir);
+    }
+    for (int e = 0; e < k.extra; ++e) {
+      p[kStd[k.format] + e] = static_cast<std::uint8_t>(e == 0 ? i / 100 : rng.uniform(0.0, 1.0) < 0.5 ? 9 : rng.uniform(0.0, 255.0));
+    }
+  }
+  return bytes;
+}
+
+const Case kCases[] = {
+    {2, 0, 0, 2500, 1000}, {2, 1, 0, 2500, 1000}, {2, 2, 0, 2500, 1000}, {2, 3, 0, 2500, 1000}, {2, 0, 3, 2001, 1000},
+    {2, 3, 2, 2500, 1000}, {4, 6, 0, 2500, 1000}, {4, 7, 0, 2500, 1000}, {4, 8, 0, 2500, 1000}, {4, 6, 3, 2001, 1000},
+    {4, 8, 2, 2500, 1000}, {2, 1, 0, 1, 1000},    {4, 7, 0, 1, 1000},
+};
+
+std::string name_of(const Case& k) {
+  return "LAS 1." + std::to_string(k.minor) + " format " + std::to_string(k.format) + " +" + std::to_string(k.extra) +
+         " bytes, " + std::to_string(k.points) + " points";
+}
+
+TEST(LazRoundTrip, OurDecoderGivesTheRecordsBack) {
+  std::uint64_t seed = 1;
+  for (const Case& k : kCases) {
+    SCOPED_TRACE(name_of(k));
+    const auto las = make_file(k, seed++);
+    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk);
+    EXPECT_LT(laz.size(), las.size() + 200);
+    io::LasHeader h;
+    const auto decoded = io::read_las_records(laz.data(), laz.size(), "t.laz", &h);
+    EXPECT_TRUE(h.compressed);
+    const auto original = io::read_las_records(las.data(), las.size(), "t.las");
+    ASSERT_EQ(decoded.size(), original.size());
+    for (std::size_t i = 0; i < k.points; ++i) {
+      if (std::memcmp(decoded.data() + i * h.record_length, original.data() + i * h.record_length, h.record_length) != 0) {
+        ADD_FAILURE() << "record " << i << " differs";
+        break;
+      }
+    }
+  }
+}
+
+TEST(LazRoundTrip, LazPerfDecodesOurFilesToTheSameRecords) {
+  if (!test::lazperf_available()) GTEST_SKIP() << "node or tests/lazperf/node_modules/laz-perf absent";
+  const auto dir = test::temp_dir();
+  std::vector<std::string> paths;
+  std::vector<std::vector<std::uint8_t>> originals;
+  std::uint64_t seed = 1;
+  for (const Case& k : kCases) {
+    const auto las = make_file(k, seed++);
+    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk);
+    paths.push_back((dir / ("f" + std::to_string(seed) + ".laz")).string());
+    std::ofstream(paths.back(), std::ios::binary)
+        .write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
+    originals.push_back(io::read_las_records(las.data(), las.size(), "t.las"));
+  }
+  const auto theirs = test::lazperf_decode_all(paths, dir);
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    SCOPED_TRACE(name_of(kCases[i]));
+    EXPECT_EQ(theirs[i].size(), originals[i].size());
+    EXPECT_TRUE(theirs[i] == originals[i]);
+  }
+}
+
+// The committed fixture (tests/data/laz/varied_fmt3.laz, made by encode_laz from make_file's
+// format 3 case): decoding it must keep giving the records its generator makes.
+TEST(LazRoundTrip, CommittedFixtureDecodes) {
+  const std::string path = test::fixture("laz/varied_fmt3.laz");
+  const auto laz = test::read_bytes(path);
+  ASSERT_FALSE(laz.empty()) << path;
+  const auto las = make_file({2, 3, 2, 2500, 1000}, 6);
+  EXPECT_TRUE(io::read_las_records(laz.data(), laz.size(), path) == io::read_las_records(las.data(), las.size(), "t.las"));
+}
+
+// Regenerates the fixture: treerecon_tests --gtest_also_run_disabled_tests --gtest_filter='*WriteFixture'
+TEST(LazRoundTrip, DISABLED_WriteFixture) {
+  const auto las = make_file({2, 3, 2, 2500, 1000}, 6);
+  const auto laz = io::encode_laz(las.data(), las.size(), "t.las", 1000);
+  std::filesystem::create_directories(test::fixture("laz"));
+  std::ofstream(test::fixture("laz/varied_fmt3.laz"), std::ios::binary)
+      .write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
+}
+
+}  // namespace
+}  // namespace treerecon
