@@ -17,7 +17,7 @@ for f in "${fuzzers[@]}"; do
   corpus="fuzz/corpus-${name}"
   mkdir -p "$corpus"
   # Seeds: every fixture file (the fuzzer reads directories of files; sub-folders are ignored).
-  seeds=(tests/data tests/data/bad tests/data/ply tests/data/xyz)
+  seeds=(tests/data tests/data/bad tests/data/ply tests/data/xyz tests/data/laz)
   echo "== $name: ${SECONDS_EACH}s"
   if ! "$f" -max_total_time="$SECONDS_EACH" -max_len=65536 -rss_limit_mb=2048 -timeout=10 \
        -artifact_prefix="fuzz/crash-${name}-" -print_final_stats=1 "$corpus" "${seeds[@]}" 2>"fuzz/${name}.log"; then

@@ -168,23 +168,34 @@ TEST(LazRoundTrip, LazPerfDecodesOurFilesToTheSameRecords) {
   }
 }
 
-// The committed fixture (tests/data/laz/varied_fmt3.laz, made by encode_laz from make_file's
-// format 3 case): decoding it must keep giving the records its generator makes.
-TEST(LazRoundTrip, CommittedFixtureDecodes) {
-  const std::string path = test::fixture("laz/varied_fmt3.laz");
-  const auto laz = test::read_bytes(path);
-  ASSERT_FALSE(laz.empty()) << path;
-  const auto las = make_file({2, 3, 2, 2500, 1000}, 6);
-  EXPECT_TRUE(io::read_las_records(laz.data(), laz.size(), path) == io::read_las_records(las.data(), las.size(), "t.las"));
+// The committed fixtures (tests/data/laz/, written by encode_laz from make_file; also the LAZ
+// fuzzer's seeds): decoding them must keep giving the records their generator makes.
+const struct Fixture {
+  const char* name;
+  Case k;
+  std::uint64_t seed;
+} kFixtures[] = {{"laz/varied_fmt3.laz", {2, 3, 2, 2500, 1000}, 6}, {"laz/varied_fmt8.laz", {4, 8, 2, 600, 250}, 11}};
+
+TEST(LazRoundTrip, CommittedFixturesDecode) {
+  for (const Fixture& f : kFixtures) {
+    SCOPED_TRACE(f.name);
+    const std::string path = test::fixture(f.name);
+    const auto laz = test::read_bytes(path);
+    ASSERT_FALSE(laz.empty()) << path;
+    const auto las = make_file(f.k, f.seed);
+    EXPECT_TRUE(io::read_las_records(laz.data(), laz.size(), path) == io::read_las_records(las.data(), las.size(), "t.las"));
+  }
 }
 
 // Regenerates the fixture: treerecon_tests --gtest_also_run_disabled_tests --gtest_filter='*WriteFixture'
 TEST(LazRoundTrip, DISABLED_WriteFixture) {
-  const auto las = make_file({2, 3, 2, 2500, 1000}, 6);
-  const auto laz = io::encode_laz(las.data(), las.size(), "t.las", 1000);
   std::filesystem::create_directories(test::fixture("laz"));
-  std::ofstream(test::fixture("laz/varied_fmt3.laz"), std::ios::binary)
-      .write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
+  for (const Fixture& f : kFixtures) {
+    const auto las = make_file(f.k, f.seed);
+    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", f.k.chunk);
+    std::ofstream(test::fixture(f.name), std::ios::binary)
+        .write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
+  }
 }
 
 }  // namespace
