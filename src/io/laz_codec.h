@@ -211,6 +211,19 @@ class ArithmeticDecoder {
   std::uint32_t value_ = 0, length_ = kMaxLength;
 };
 
+// A symbol model created on first use (LASzip creates most context models lazily; a fresh
+// model is the same whenever it is made, so this only saves time).
+class LazyModel {
+ public:
+  SymbolModel& get(std::uint32_t symbols) {
+    if (!m_) m_ = std::make_unique<SymbolModel>(symbols);
+    return *m_;
+  }
+
+ private:
+  std::unique_ptr<SymbolModel> m_;
+};
+
 // Integer decompressor: the corrector (real - prediction) is coded as its bit-length class k
 // (one symbol model per context) and then k bits (small k with a model, high bits of large k
 // raw). `bits` is the value range in bits (32: wrap around the full int32 range).
@@ -226,23 +239,22 @@ class IntegerDecompressor {
       corr_range_ = 0;
       corr_min_ = INT32_MIN;
     }
-    bits_models_.reserve(contexts);
-    for (std::uint32_t i = 0; i < contexts; ++i) bits_models_.emplace_back(corr_bits_ + 1);
-    corrector_.reserve(corr_bits_);
-    for (std::uint32_t i = 1; i <= corr_bits_; ++i) corrector_.emplace_back(i <= bits_high_ ? 1u << i : 1u << bits_high_);
+    bits_models_ = std::vector<LazyModel>(contexts);
+    corrector_ = std::vector<LazyModel>(corr_bits_);  // made on first use: most k never occur
   }
 
   std::int32_t decompress(ArithmeticDecoder& dec, std::int32_t pred, std::uint32_t context) {
-    k_ = dec.decode_symbol(bits_models_[context]);
+    k_ = dec.decode_symbol(bits_models_[context].get(corr_bits_ + 1));
     std::int32_t c;
     if (k_ != 0) {
       if (k_ < 32) {
         std::uint32_t cu;
+        SymbolModel& m = corrector_[k_ - 1].get(k_ <= bits_high_ ? 1u << k_ : 1u << bits_high_);
         if (k_ <= bits_high_) {
-          cu = dec.decode_symbol(corrector_[k_ - 1]);
+          cu = dec.decode_symbol(m);
         } else {
           const std::uint32_t k1 = k_ - bits_high_;
-          cu = dec.decode_symbol(corrector_[k_ - 1]);
+          cu = dec.decode_symbol(m);
           cu = (cu << k1) | dec.read_bits(k1);
         }
         // c in [0, 2^(k-1)) means negative correctors, [2^(k-1), 2^k) positive ones.
@@ -269,9 +281,9 @@ class IntegerDecompressor {
   std::uint32_t corr_bits_ = 0, corr_range_ = 0;
   std::int32_t corr_min_ = 0;
   std::uint32_t k_ = 0;
-  std::vector<SymbolModel> bits_models_;
+  std::vector<LazyModel> bits_models_;
   BitModel corrector0_;
-  std::vector<SymbolModel> corrector_;
+  std::vector<LazyModel> corrector_;
 };
 
 // Median of the last 5 values, kept sorted incrementally (LASzip's StreamingMedian5).
@@ -329,19 +341,6 @@ struct Median5 {
       }
     }
   }
-};
-
-// A symbol model created on first use (LASzip creates most context models lazily; a fresh
-// model is the same whenever it is made, so this only saves time).
-class LazyModel {
- public:
-  SymbolModel& get(std::uint32_t symbols) {
-    if (!m_) m_ = std::make_unique<SymbolModel>(symbols);
-    return *m_;
-  }
-
- private:
-  std::unique_ptr<SymbolModel> m_;
 };
 
 }  // namespace treerecon::io::laz

@@ -129,8 +129,8 @@ class IntegerCompressor {
       corr_min_ = INT32_MIN;
       corr_max_ = INT32_MAX;
     }
-    for (std::uint32_t i = 0; i < contexts; ++i) bits_models_.emplace_back(corr_bits_ + 1);
-    for (std::uint32_t i = 1; i <= corr_bits_; ++i) corrector_.emplace_back(i <= bits_high_ ? 1u << i : 1u << bits_high_);
+    bits_models_ = std::vector<laz::LazyModel>(contexts);
+    corrector_ = std::vector<laz::LazyModel>(corr_bits_);
   }
 
   void compress(ArithmeticEncoder& enc, std::int32_t pred, std::int32_t real, std::uint32_t context) {
@@ -145,16 +145,17 @@ class IntegerCompressor {
       c1 >>= 1;
       ++k_;
     }
-    enc.encode_symbol(bits_models_[context], k_);
+    enc.encode_symbol(bits_models_[context].get(corr_bits_ + 1), k_);
     if (k_ != 0) {
       if (k_ < 32) {
         std::uint32_t cu = c >= 0 ? static_cast<std::uint32_t>(c) - 1 : static_cast<std::uint32_t>(c) + ((1u << k_) - 1);
+        SymbolModel& m = corrector_[k_ - 1].get(k_ <= bits_high_ ? 1u << k_ : 1u << bits_high_);
         if (k_ <= bits_high_) {
-          enc.encode_symbol(corrector_[k_ - 1], cu);
+          enc.encode_symbol(m, cu);
         } else {
           const std::uint32_t k1 = k_ - bits_high_;
           const std::uint32_t low = cu & ((1u << k1) - 1);
-          enc.encode_symbol(corrector_[k_ - 1], cu >> k1);
+          enc.encode_symbol(m, cu >> k1);
           enc.write_bits(k1, low);
         }
       }
@@ -168,9 +169,9 @@ class IntegerCompressor {
   std::uint32_t bits_high_, corr_bits_ = 0, corr_range_ = 0;
   std::int32_t corr_min_ = 0, corr_max_ = 0;
   std::uint32_t k_ = 0;
-  std::vector<SymbolModel> bits_models_;
+  std::vector<laz::LazyModel> bits_models_;
   BitModel corrector0_;
-  std::vector<SymbolModel> corrector_;
+  std::vector<laz::LazyModel> corrector_;
 };
 
 constexpr std::int32_t kGpsMulti = 500;
