@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <fstream>
 
+#include "io/laz_decoder.h"
+#include "io/mapped_file.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/io/mesh_io.h"
@@ -95,6 +97,32 @@ nlohmann::json describe_skeleton(const Skeleton& s) {
   return j;
 }
 
+// LAS header facts, and for LAZ what the LASzip VLR says (compressor, chunking, item coders).
+nlohmann::json describe_las(const std::string& path) {
+  const io::MappedFile bytes(path);
+  const io::LasHeader h = io::parse_las_header(bytes.data(), bytes.size(), path);
+  nlohmann::json j;
+  j["version"] = "1." + std::to_string(h.minor);
+  j["point_format"] = h.format;
+  j["record_length"] = h.record_length;
+  if (h.compressed) {
+    const io::LazVlr v = io::find_laz_vlr(bytes.data(), bytes.size(), path, h);
+    static const char* kCompressor[] = {"none", "pointwise", "pointwise chunked", "layered chunked"};
+    nlohmann::json laz;
+    laz["compressor"] = v.compressor >= 0 && v.compressor <= 3 ? kCompressor[v.compressor] : std::to_string(v.compressor);
+    laz["chunk_size"] = v.chunk_size == 0xFFFFFFFFu ? nlohmann::json("variable") : nlohmann::json(v.chunk_size);
+    laz["laszip_version"] = std::to_string(v.version_major) + "." + std::to_string(v.version_minor) + "r" +
+                            std::to_string(v.version_revision);
+    nlohmann::json items = nlohmann::json::array();
+    for (const io::LazItem& it : v.items) {
+      items.push_back(io::laz_item_name(it.type) + " v" + std::to_string(it.version) + " (" + std::to_string(it.size) + " B)");
+    }
+    laz["items"] = items;
+    j["laz"] = laz;
+  }
+  return j;
+}
+
 }  // namespace
 
 nlohmann::json describe_file(const std::string& path) {
@@ -112,6 +140,7 @@ nlohmann::json describe_file(const std::string& path) {
     else j = describe_cloud(read_point_cloud(path));
   } else {
     j = describe_cloud(read_point_cloud(path));  // dispatcher names the supported formats
+    if (ext == "las" || ext == "laz") j["las"] = describe_las(path);
   }
   j["file"] = path;
   j["format"] = ext;

@@ -34,22 +34,6 @@ enum ItemType : int { kByte = 0, kPoint10 = 6, kGpsTime11 = 7, kRgb12 = 8, kPoin
 
 std::string num(std::uint64_t v) { return std::to_string(v); }
 
-std::string item_name(int type) {
-  switch (type) {
-    case kByte: return "BYTE";
-    case kPoint10: return "POINT10";
-    case kGpsTime11: return "GPSTIME11";
-    case kRgb12: return "RGB12";
-    case 9: return "WAVEPACKET13";
-    case kPoint14: return "POINT14";
-    case kRgb14: return "RGB14";
-    case kRgbNir14: return "RGBNIR14";
-    case 13: return "WAVEPACKET14";
-    case kByte14: return "BYTE14";
-    default: return "type " + std::to_string(type);
-  }
-}
-
 struct Chunk {
   std::uint64_t first_point = 0, points = 0;
   std::size_t begin = 0, end = 0;  // byte range in the file
@@ -241,17 +225,17 @@ void check_items(const LazVlr& vlr, const LasHeader& h, const std::string& sourc
   for (std::size_t j = expect.size(); rest_ok && j < vlr.items.size(); ++j) rest_ok = vlr.items[j].type == bytes_type;
   if (!prefix_ok || !rest_ok || vlr.items.size() > expect.size() + 1) {
     std::string got;
-    for (const LazItem& it : vlr.items) got += (got.empty() ? "" : " ") + item_name(it.type);
+    for (const LazItem& it : vlr.items) got += (got.empty() ? "" : " ") + laz_item_name(it.type);
     throw InputError(source, "LAZ items [" + got + "] do not match point format " + std::to_string(h.format));
   }
   static constexpr int kItemSize[15] = {0, 0, 0, 0, 0, 0, 20, 8, 6, 0, 30, 6, 8, 0, 0};
   for (const LazItem& it : vlr.items) {
     if (it.version != want_version) {
-      throw InputError(source, "LAZ item " + item_name(it.type) + " version " + std::to_string(it.version) +
+      throw InputError(source, "LAZ item " + laz_item_name(it.type) + " version " + std::to_string(it.version) +
                                    " is not supported (supported: point10 items v2, point14 items v3)");
     }
     if (it.type != kByte && it.type != kByte14 && it.size != kItemSize[it.type]) {
-      throw InputError(source, "LAZ item " + item_name(it.type) + " has size " + std::to_string(it.size) + " (expected " +
+      throw InputError(source, "LAZ item " + laz_item_name(it.type) + " has size " + std::to_string(it.size) + " (expected " +
                                    std::to_string(kItemSize[it.type]) + ")");
     }
     if ((it.type == kByte || it.type == kByte14) && it.size == 0) throw InputError(source, "LAZ extra-bytes item of size 0");
@@ -338,6 +322,22 @@ std::vector<Chunk> read_chunks(const std::uint8_t* data, std::size_t size, const
 }
 
 }  // namespace
+
+std::string laz_item_name(int type) {
+  switch (type) {
+    case kByte: return "BYTE";
+    case kPoint10: return "POINT10";
+    case kGpsTime11: return "GPSTIME11";
+    case kRgb12: return "RGB12";
+    case 9: return "WAVEPACKET13";
+    case kPoint14: return "POINT14";
+    case kRgb14: return "RGB14";
+    case kRgbNir14: return "RGBNIR14";
+    case 13: return "WAVEPACKET14";
+    case kByte14: return "BYTE14";
+    default: return "type " + std::to_string(type);
+  }
+}
 
 LazVlr find_laz_vlr(const std::uint8_t* data, std::size_t size, const std::string& source, const LasHeader& h) {
   (void)size;  // parse_las_header checked point_offset <= size; VLRs lie before it

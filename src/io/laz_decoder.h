@@ -40,6 +40,9 @@ struct LazVlr {
   std::vector<LazItem> items;
 };
 
+// LASzip's name of an item type ("POINT10", "RGB14", "BYTE14", ...).
+std::string laz_item_name(int type);
+
 // The LASzip VLR of a compressed file. Throws InputError when it is missing or malformed.
 LazVlr find_laz_vlr(const std::uint8_t* data, std::size_t size, const std::string& source, const LasHeader& header);
 

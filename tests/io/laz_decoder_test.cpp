@@ -10,6 +10,7 @@
 #include "io/readers.h"
 #include "test_util.h"
 #include "treerecon/core/error.h"
+#include "treerecon/io/file_info.h"
 #include "treerecon/io/point_cloud_io.h"
 
 namespace treerecon {
@@ -73,6 +74,19 @@ TEST(LazDecoder, Point14LayeredFileMatchesLazPerf) {
   TREERECON_REQUIRE_SHARED(test::shared_data(kPairs[4].laz));
   TREERECON_REQUIRE_SHARED(test::shared_data(kPairs[4].las));
   expect_same_records(kPairs[4]);
+}
+
+TEST(LazDecoder, FileInfoNamesTheLaszipCoding) {
+  const std::string path = test::fixture("laz/varied_fmt8.laz");
+  const nlohmann::json j = describe_file(path);
+  EXPECT_EQ(j["points"], 600);
+  EXPECT_EQ(j["las"]["version"], "1.4");
+  EXPECT_EQ(j["las"]["point_format"], 8);
+  EXPECT_EQ(j["las"]["record_length"], 40);
+  EXPECT_EQ(j["las"]["laz"]["compressor"], "layered chunked");
+  EXPECT_EQ(j["las"]["laz"]["chunk_size"], 250);
+  EXPECT_EQ(j["las"]["laz"]["items"], nlohmann::json({"POINT14 v3 (30 B)", "RGBNIR14 v3 (8 B)", "BYTE14 v3 (2 B)"}));
+  EXPECT_EQ(j["properties"], nlohmann::json({"x", "y", "z", "colours", "intensity"}));
 }
 
 // ---- bad input, made from a real file ----
