@@ -13,6 +13,7 @@
 
 #include "../tests/io/las_builder.h"
 #include "io/laz_decoder.h"
+#include "io/laz_encoder.h"
 #include "treerecon/core/random.h"
 #include "treerecon/io/point_cloud_io.h"
 
@@ -141,6 +142,35 @@ void BM_DecodeLaz(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(points) * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
 
+// cloud_2m.las (format 3) compressed by io::encode_laz: 40 chunks of 50,000 points.
+const std::string& laz_path() {
+  static const std::string p = [] {
+    const std::string path = (bench_dir() / "cloud_2m.laz").string();
+    if (!fs::exists(path)) {
+      std::ifstream in(las_path(), std::ios::binary);
+      const std::vector<std::uint8_t> las{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+      const auto laz = treerecon::io::encode_laz(las.data(), las.size(), las_path());
+      std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
+    }
+    return path;
+  }();
+  return p;
+}
+
+void BM_DecodeLazSynthetic(benchmark::State& state) {
+  std::ifstream in(laz_path(), std::ios::binary);
+  const std::vector<std::uint8_t> file{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const int threads = static_cast<int>(state.range(0));
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+  for (auto _ : state) {
+    const auto records = treerecon::io::read_las_records(file.data(), file.size(), laz_path());
+    benchmark::DoNotOptimize(records.data());
+  }
+  state.SetLabel(threads > 0 ? "1 thread" : "all threads");
+  state.counters["Mpoints/s"] = benchmark::Counter(2.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+
 void write_bench(benchmark::State& state, const char* name, bool attributes, std::size_t n) {
   const PointCloud c = make_cloud(n, attributes);
   const std::string path = (bench_dir() / name).string();
@@ -156,6 +186,7 @@ BENCHMARK(BM_ReadXyz)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_ReadLas)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_ReadSharedLas)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DecodeLaz)->ArgsProduct({{0, 1, 2, 3, 4}, {1, 0}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DecodeLazSynthetic)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_WritePlyBinary)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WriteXyz)->Unit(benchmark::kMillisecond);
 
