@@ -807,7 +807,7 @@ std::vector<std::uint8_t> encode_layered_chunk(const std::uint8_t* rec, std::siz
 }  // namespace
 
 std::vector<std::uint8_t> encode_laz(const std::uint8_t* las, std::size_t size, const std::string& source,
-                                     std::uint32_t chunk_size) {
+                                     std::uint32_t chunk_size, bool variable_chunks) {
   const LasHeader h = parse_las_header(las, size, source);
   if (h.compressed) throw InputError(source, "already compressed");
   static constexpr int kStd[11] = {20, 28, 26, 34, 0, 0, 30, 36, 38, 0, 0};
@@ -842,7 +842,7 @@ std::vector<std::uint8_t> encode_laz(const std::uint8_t* las, std::size_t size, 
   payload.push_back(4);
   append_le(payload, static_cast<std::uint16_t>(3));
   append_le(payload, static_cast<std::uint32_t>(0));  // options
-  append_le(payload, chunk_size);
+  append_le(payload, variable_chunks ? 0xFFFFFFFFu : chunk_size);
   append_le(payload, static_cast<std::int64_t>(-1));  // special EVLRs: none
   append_le(payload, static_cast<std::int64_t>(-1));
   append_le(payload, static_cast<std::uint16_t>(items.size() / 3));
@@ -862,24 +862,31 @@ std::vector<std::uint8_t> encode_laz(const std::uint8_t* las, std::size_t size, 
 
   const std::size_t table_offset_at = out.size();
   append_le(out, static_cast<std::int64_t>(0));
-  std::vector<std::uint32_t> chunk_bytes;
-  for (std::uint64_t first = 0; first < h.count; first += chunk_size) {
-    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(chunk_size, h.count - first));
+  std::vector<std::uint32_t> chunk_bytes, chunk_points;
+  for (std::uint64_t first = 0; first < h.count;) {
+    const std::uint64_t want = variable_chunks && chunk_points.size() % 2 == 0 ? chunk_size / 3 + 1 : chunk_size;
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(want, h.count - first));
+    chunk_points.push_back(static_cast<std::uint32_t>(n));
     const std::uint8_t* rec = records + first * h.record_length;
     const auto chunk = layered ? encode_layered_chunk(rec, n, h.record_length, h.format, extra)
                                : encode_pointwise_chunk(rec, n, h.record_length, h.format, extra);
     chunk_bytes.push_back(static_cast<std::uint32_t>(chunk.size()));
     append(out, chunk.data(), chunk.size());
+    first += n;
   }
   store(out.data() + table_offset_at, static_cast<std::int64_t>(out.size()));
   append_le(out, static_cast<std::uint32_t>(0));
   append_le(out, static_cast<std::uint32_t>(chunk_bytes.size()));
   ArithmeticEncoder enc;
   IntegerCompressor ic(32, 2);
-  std::int32_t prev = 0;
-  for (const std::uint32_t b : chunk_bytes) {
-    ic.compress(enc, prev, static_cast<std::int32_t>(b), 1);
-    prev = static_cast<std::int32_t>(b);
+  std::int32_t prev = 0, prev_points = 0;
+  for (std::size_t i = 0; i < chunk_bytes.size(); ++i) {
+    if (variable_chunks) {
+      ic.compress(enc, prev_points, static_cast<std::int32_t>(chunk_points[i]), 0);
+      prev_points = static_cast<std::int32_t>(chunk_points[i]);
+    }
+    ic.compress(enc, prev, static_cast<std::int32_t>(chunk_bytes[i]), 1);
+    prev = static_cast<std::int32_t>(chunk_bytes[i]);
   }
   enc.done();
   append(out, enc.out.data(), enc.out.size());

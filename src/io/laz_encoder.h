@@ -12,9 +12,11 @@
 namespace treerecon::io {
 
 // Compresses the uncompressed LAS file `las` (whole file, no EVLRs) into a LAZ file: same
-// header and VLRs plus the LASzip VLR, points in chunks of `chunk_size`. Throws InputError
-// (naming `source`) for formats it cannot encode.
+// header and VLRs plus the LASzip VLR, points in chunks of `chunk_size`. With
+// `variable_chunks` the chunks alternate between chunk_size / 3 + 1 and chunk_size points and
+// the chunk table stores every chunk's point count (LASzip's variable-size chunks). Throws
+// InputError (naming `source`) for formats it cannot encode.
 std::vector<std::uint8_t> encode_laz(const std::uint8_t* las, std::size_t size, const std::string& source,
-                                     std::uint32_t chunk_size = 50000);
+                                     std::uint32_t chunk_size = 50000, bool variable_chunks = false);
 
 }  // namespace treerecon::io

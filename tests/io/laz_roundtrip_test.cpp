@@ -23,6 +23,7 @@ struct Case {
   int minor, format, extra;
   std::size_t points;
   std::uint32_t chunk;
+  bool variable = false;  // variable-size chunks (point counts in the chunk table)
 };
 
 // A LAS file whose every field varies the way scans vary: coordinates walk, returns cycle,
@@ -117,12 +118,14 @@ std::vector<std::uint8_t> make_file(const Case& k, std::uint64_t seed) {
 const Case kCases[] = {
     {2, 0, 0, 2500, 1000}, {2, 1, 0, 2500, 1000}, {2, 2, 0, 2500, 1000}, {2, 3, 0, 2500, 1000}, {2, 0, 3, 2001, 1000},
     {2, 3, 2, 2500, 1000}, {4, 6, 0, 2500, 1000}, {4, 7, 0, 2500, 1000}, {4, 8, 0, 2500, 1000}, {4, 6, 3, 2001, 1000},
-    {4, 8, 2, 2500, 1000}, {2, 1, 0, 1, 1000},    {4, 7, 0, 1, 1000},
+    {4, 8, 2, 2500, 1000}, {2, 1, 0, 1, 1000},    {4, 7, 0, 1, 1000},    {2, 3, 1, 2500, 900, true},
+    {4, 7, 1, 2500, 900, true},
 };
 
 std::string name_of(const Case& k) {
   return "LAS 1." + std::to_string(k.minor) + " format " + std::to_string(k.format) + " +" + std::to_string(k.extra) +
-         " bytes, " + std::to_string(k.points) + " points";
+         " bytes, " + std::to_string(k.points) + " points" +
+         (k.variable ? ", variable chunks" : "");
 }
 
 TEST(LazRoundTrip, OurDecoderGivesTheRecordsBack) {
@@ -130,7 +133,7 @@ TEST(LazRoundTrip, OurDecoderGivesTheRecordsBack) {
   for (const Case& k : kCases) {
     SCOPED_TRACE(name_of(k));
     const auto las = make_file(k, seed++);
-    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk);
+    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk, k.variable);
     EXPECT_LT(laz.size(), las.size() + 200);
     io::LasHeader h;
     const auto decoded = io::read_las_records(laz.data(), laz.size(), "t.laz", &h);
@@ -154,7 +157,7 @@ TEST(LazRoundTrip, LazPerfDecodesOurFilesToTheSameRecords) {
   std::uint64_t seed = 1;
   for (const Case& k : kCases) {
     const auto las = make_file(k, seed++);
-    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk);
+    const auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk, k.variable);
     paths.push_back((dir / ("f" + std::to_string(seed) + ".laz")).string());
     std::ofstream(paths.back(), std::ios::binary)
         .write(reinterpret_cast<const char*>(laz.data()), static_cast<std::streamsize>(laz.size()));
@@ -166,6 +169,25 @@ TEST(LazRoundTrip, LazPerfDecodesOurFilesToTheSameRecords) {
     EXPECT_EQ(theirs[i].size(), originals[i].size());
     EXPECT_TRUE(theirs[i] == originals[i]);
   }
+}
+
+// Compressor 1 (pointwise, one stream, no chunk table: LASzip files written without
+// chunking): our chunked encoding of a single chunk, with the chunk table offset and the
+// chunk table cut out and the VLR's compressor set to 1.
+TEST(LazRoundTrip, PointwiseUnchunkedStream) {
+  const Case k{2, 3, 2, 1500, 50000};
+  const auto las = make_file(k, 42);
+  auto laz = io::encode_laz(las.data(), las.size(), "t.las", k.chunk);
+  std::uint32_t point_offset;
+  std::memcpy(&point_offset, laz.data() + 96, 4);
+  std::int64_t table;
+  std::memcpy(&table, laz.data() + point_offset, 8);
+  laz.resize(static_cast<std::size_t>(table));
+  laz.erase(laz.begin() + point_offset, laz.begin() + point_offset + 8);
+  const std::size_t vlr = point_offset - (34 + 6 * 4);  // the LASzip VLR (4 items) comes last before the points
+  laz[vlr] = 1;
+  const auto decoded = io::read_las_records(laz.data(), laz.size(), "t.laz");
+  EXPECT_TRUE(decoded == io::read_las_records(las.data(), las.size(), "t.las"));
 }
 
 // The committed fixtures (tests/data/laz/, written by encode_laz from make_file; also the LAZ
