@@ -4,6 +4,7 @@
 // and VLR/EVLR contents (other than LASzip's) are ignored.
 #include <cmath>
 #include <cstring>
+#include <mutex>
 
 #include "io/laz_decoder.h"
 #include "io/mapped_file.h"
@@ -132,16 +133,12 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
                                  const ReadOptions& options, ReadStats* stats) {
   (void)options;  // LAS coordinates are integers: always finite
   const LasHeader h = parse_las_header(data, size, source);
-  std::vector<std::uint8_t> decoded;
-  if (h.compressed) decoded = decode_laz_points(data, size, source, h);
-  const std::uint8_t* records = h.compressed ? decoded.data() : data + h.point_offset;
-  const std::uint64_t count = h.count;
   const int format = h.format;
   const std::size_t record_length = h.record_length;
   const double* scale = h.scale;
   const double* offset = h.offset;
 
-  const auto n = static_cast<std::size_t>(count);
+  const auto n = static_cast<std::size_t>(h.count);
   PointCloud cloud;
   auto& pos = cloud.positions();
   auto& inten = cloud.intensity();
@@ -156,28 +153,40 @@ PointCloud parse_las_point_cloud(const std::uint8_t* data, std::size_t size, con
   pos.resize(n);
   inten.resize(n);
   if (rgb_at >= 0) rgb16.resize(3 * n);
-  const std::uint8_t* rec = records;
   auto world = [&](const std::uint8_t* r) {
     return Eigen::Vector3d(get<std::int32_t>(r, 0) * scale[0] + offset[0], get<std::int32_t>(r, 4) * scale[1] + offset[1],
                            get<std::int32_t>(r, 8) * scale[2] + offset[2]);
   };
-  const Eigen::Vector3d origin = choose_origin(world(rec));
+  const std::uint8_t* first = h.compressed ? laz_first_record(data, size, source, h) : data + h.point_offset;
+  const Eigen::Vector3d origin = choose_origin(world(first));
   cloud.set_origin(origin);
+  // Records [begin, begin + count) into the cloud's arrays; LAZ chunks call this in parallel
+  // (disjoint slices), so the colour maximum is merged under a lock.
   std::uint16_t max_rgb = 0;
-  for (std::size_t i = 0; i < n; ++i, rec += record_length) {
-    pos[i] = (world(rec) - origin).cast<float>();
-    if (!pos[i].allFinite()) {
-      throw InputError(source, "point " + num(i) + ": coordinates overflow (check the header's scale and offset)");
-    }
-    inten[i] = static_cast<float>(get<std::uint16_t>(rec, 12));
-    if (rgb_at >= 0) {
-      for (int k = 0; k < 3; ++k) {
-        const auto c = get<std::uint16_t>(rec, static_cast<std::size_t>(rgb_at + 2 * k));
-        rgb16[3 * i + static_cast<std::size_t>(k)] = c;
-        max_rgb = std::max(max_rgb, c);
+  std::mutex max_mutex;
+  auto convert = [&](std::uint64_t begin, const std::uint8_t* rec, std::size_t count) {
+    std::uint16_t local_max = 0;
+    for (std::size_t j = 0; j < count; ++j, rec += record_length) {
+      const std::size_t i = static_cast<std::size_t>(begin) + j;
+      pos[i] = (world(rec) - origin).cast<float>();
+      if (!pos[i].allFinite()) {
+        throw InputError(source, "point " + num(i) + ": coordinates overflow (check the header's scale and offset)");
+      }
+      inten[i] = static_cast<float>(get<std::uint16_t>(rec, 12));
+      if (rgb_at >= 0) {
+        for (int k = 0; k < 3; ++k) {
+          const auto c = get<std::uint16_t>(rec, static_cast<std::size_t>(rgb_at + 2 * k));
+          rgb16[3 * i + static_cast<std::size_t>(k)] = c;
+          local_max = std::max(local_max, c);
+        }
       }
     }
-  }
+    const std::lock_guard<std::mutex> lock(max_mutex);
+    max_rgb = std::max(max_rgb, local_max);
+  };
+  // LAZ streams chunk by chunk: no buffer of all decoded records.
+  if (h.compressed) decode_laz_chunks(data, size, source, h, convert);
+  else convert(0, data + h.point_offset, n);
   if (rgb_at >= 0) {
     // The spec stores 16-bit colour; many writers put 8-bit values in it. Scale only if needed.
     const int shift = max_rgb > 255 ? 8 : 0;

@@ -382,41 +382,77 @@ LazVlr find_laz_vlr(const std::uint8_t* data, std::size_t size, const std::strin
                            "(user id 'laszip encoded', record 22204) among the " + num(h.vlr_count) + " VLRs");
 }
 
-std::vector<std::uint8_t> decode_laz_points(const std::uint8_t* data, std::size_t size, const std::string& source,
-                                            const LasHeader& h) {
-  const LazVlr vlr = find_laz_vlr(data, size, source, h);
+namespace {
+
+struct LazPlan {
+  LazVlr vlr;
+  std::vector<Chunk> chunks;
+};
+
+LazPlan plan_laz(const std::uint8_t* data, std::size_t size, const std::string& source, const LasHeader& h) {
+  LazPlan plan;
+  plan.vlr = find_laz_vlr(data, size, source, h);
+  const LazVlr& vlr = plan.vlr;
   if (vlr.coder != 0) throw InputError(source, "LAZ coder " + std::to_string(vlr.coder) + " is not supported (0: arithmetic)");
   if (vlr.compressor < 1 || vlr.compressor > 3) {
     throw InputError(source, "LAZ compressor " + std::to_string(vlr.compressor) +
                                  " is not supported (1 pointwise, 2 pointwise chunked, 3 layered chunked)");
   }
   check_items(vlr, h, source);
-  std::vector<Chunk> chunks;
   if (vlr.compressor == 1) {  // one stream, no chunk table
-    chunks.push_back({0, h.count, h.point_offset, size});
+    plan.chunks.push_back({0, h.count, h.point_offset, size});
   } else {
-    chunks = read_chunks(data, size, source, h, vlr);
+    plan.chunks = read_chunks(data, size, source, h, vlr);
   }
-  std::vector<std::uint8_t> out(static_cast<std::size_t>(h.count) * h.record_length);
+  return plan;
+}
+
+}  // namespace
+
+const std::uint8_t* laz_first_record(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                     const LasHeader& h) {
+  const LazPlan plan = plan_laz(data, size, source, h);
+  const Chunk& c = plan.chunks.front();
+  if (c.end - c.begin < h.record_length) {
+    throw InputError(source, "corrupt or truncated LAZ data in chunk 0: shorter than one point record");
+  }
+  return data + c.begin;
+}
+
+void decode_laz_chunks(const std::uint8_t* data, std::size_t size, const std::string& source, const LasHeader& h,
+                       const LazChunkSink& sink) {
+  const LazPlan plan = plan_laz(data, size, source, h);
+  const auto& chunks = plan.chunks;
   std::vector<std::optional<std::string>> errors(chunks.size());
   tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t i) {
     const Chunk& c = chunks[i];
     std::uint64_t done = 0;
     try {
-      std::uint8_t* dst = out.data() + c.first_point * h.record_length;
-      if (vlr.compressor == 3) {
-        LayeredChunk(vlr).decode(data + c.begin, data + c.end, c.points, h.record_length, dst, done);
+      std::vector<std::uint8_t> buffer(static_cast<std::size_t>(c.points) * h.record_length);
+      if (plan.vlr.compressor == 3) {
+        LayeredChunk(plan.vlr).decode(data + c.begin, data + c.end, c.points, h.record_length, buffer.data(), done);
       } else {
-        PointwiseChunk(vlr).decode(data + c.begin, data + c.end, c.points, h.record_length, dst, done);
+        PointwiseChunk(plan.vlr).decode(data + c.begin, data + c.end, c.points, h.record_length, buffer.data(), done);
       }
+      sink(c.first_point, buffer.data(), static_cast<std::size_t>(c.points));
     } catch (const laz::DataError& e) {
       errors[i] = "corrupt or truncated LAZ data in chunk " + num(i) + " (bytes " + num(c.begin) + "-" + num(c.end) +
                   "), at point " + num(c.first_point + done) + ": " + e.what;
+    } catch (const InputError& e) {
+      errors[i] = e.detail();
     }
   });
   for (const auto& e : errors) {
     if (e) throw InputError(source, *e);  // the first chunk at fault, whatever the thread order
   }
+}
+
+std::vector<std::uint8_t> decode_laz_points(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                            const LasHeader& h) {
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(h.count) * h.record_length);
+  decode_laz_chunks(data, size, source, h, [&](std::uint64_t first, const std::uint8_t* records, std::size_t n) {
+    std::memcpy(out.data() + first * h.record_length, records, n * h.record_length);
+  });
   return out;
 }
 

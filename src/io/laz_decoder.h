@@ -6,6 +6,7 @@
 // Internal to the io module.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,18 @@ LazVlr find_laz_vlr(const std::uint8_t* data, std::size_t size, const std::strin
 // `source` and the chunk / point at fault.
 std::vector<std::uint8_t> decode_laz_points(const std::uint8_t* data, std::size_t size, const std::string& source,
                                             const LasHeader& header);
+
+// Streaming form: decodes chunk by chunk (in parallel when there are several) into a buffer
+// per chunk and hands each to `sink(first_point_index, records, count)`, possibly from
+// several threads at once. An InputError thrown by `sink` is reported like a decoding error:
+// the one of the lowest chunk wins, so the message does not depend on the thread count.
+using LazChunkSink = std::function<void(std::uint64_t first, const std::uint8_t* records, std::size_t count)>;
+void decode_laz_chunks(const std::uint8_t* data, std::size_t size, const std::string& source, const LasHeader& header,
+                       const LazChunkSink& sink);
+
+// The first point record of a LAZ file (stored raw at the start of the first chunk).
+const std::uint8_t* laz_first_record(const std::uint8_t* data, std::size_t size, const std::string& source,
+                                     const LasHeader& header);
 
 // The point records of a LAS or LAZ file: LAS records are copied, LAZ records decoded.
 std::vector<std::uint8_t> read_las_records(const std::uint8_t* data, std::size_t size, const std::string& source,
