@@ -32,6 +32,7 @@ CLOUD_EXTS = (".xyz", ".las", ".asc", ".txt", ".ply")
 TIME_FACTOR = 0.2
 MEMORY_FACTOR = 0.25
 RESIDUAL_RATIO = 1.5
+OFF_POINTS_SHARE = 0.02  # the fitted skeleton's length off the points (#15 skeleton target)
 YES, NO = "✓", "✗"
 
 
@@ -377,6 +378,9 @@ def main():
         d["res_direct"], d["res_swept"] = dm, sm
         d["res_ratio"] = sm / dm if dm and sm is not None and dm > 0 else None
         d["v_ratio"] = None if not ok else (d["res_ratio"] is not None and d["res_ratio"] <= RESIDUAL_RATIO)
+        d["off"] = get(rep, "metrics/fit/skeleton_off_points_share")
+        d["cover"] = get(rep, "metrics/fit/skeleton_point_coverage")
+        d["v_off"] = None if not ok else (d["off"] is not None and d["off"] <= OFF_POINTS_SHARE)
         rows.append(d)
 
     # Pictures (only this run's clouds; stale ones removed).
@@ -475,7 +479,8 @@ def main():
     for key, label in (("v_time", f"time ≤ {TIME_FACTOR:g} × AdTree"), ("v_mem", f"memory ≤ {MEMORY_FACTOR:g} × AdTree"),
                        ("v_mean", "mean point→model ≤ AdTree"), ("v_within", "points within 2 cm ≥ AdTree"),
                        ("v_area", "model area > 5 cm ≤ AdTree"),
-                       ("v_ratio", f"median slice residual swept / direct ≤ {RESIDUAL_RATIO:g}")):
+                       ("v_ratio", f"median slice residual swept / direct ≤ {RESIDUAL_RATIO:g}"),
+                       ("v_off", f"fitted skeleton length off the points ≤ {100 * OFF_POINTS_SHARE:g} %")):
         n = sum(1 for d in rows if d[key])
         L.append(f"- {label}: targets met on {n} of {total} clouds")
     L.append("")
@@ -486,15 +491,18 @@ def main():
              "their own circle's, not the same count as the verdict `kept`). "
              "Verdicts: `fit/verdict/*` (non-zero ones). Residuals: median per-slice |r_i − r_p| in mm, direct "
              f"(the circle fitted to the slice) and swept (the final radius); target ratio ≤ {RESIDUAL_RATIO:g}. "
-             "Volume, height and DBH: `qsm/*`.")
+             "Volume, height and DBH: `qsm/*`. Skeleton support (`fit/skeleton_off_points_share`, "
+             "`fit/skeleton_point_coverage`, skeleton/compare.h): share of the fitted skeleton's length farther than "
+             "max(5 cm, 2 × its swept radius) from every cleaned point (an edge across empty space; target ≤ "
+             f"{100 * OFF_POINTS_SHARE:g} %), and share of the cleaned points within that distance of it.")
     L.append("")
-    L.append("| cloud | nodes | sampled | kept | verdicts | slice residual direct / swept mm | ratio | volume m³ | height m | DBH cm | cylinders |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    L.append("| cloud | nodes | sampled | kept | verdicts | slice residual direct / swept mm | ratio | volume m³ | height m | DBH cm | cylinders | skeleton off points | point coverage |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for d in rows:
         m = (d["rep"] or {}).get("metrics")
         if not m:
             why = "failed" if not d["ok"] else "no report"
-            L.append(f"| {d['name']} | {why} | | | | | | | | | |")
+            L.append(f"| {d['name']} | {why} | | | | | | | | | | | |")
             continue
         sampled, kept, nodes = get(m, "fit/sampled"), get(m, "fit/kept"), get(m, "fit/nodes")
         share = f"{kept} ({100 * kept / sampled:.1f} %)" if sampled else f"{kept}"
@@ -506,7 +514,9 @@ def main():
         dbh = get(m, "qsm/dbh_m")
         L.append(f"| {d['name']} | {nodes} | {sampled} | {share} | {vtxt} | {res} | {ratio} | "
                  f"{fmt(get(m, 'qsm/total_volume_m3'), 3)} | {fmt(get(m, 'qsm/height_m'), 2)} | "
-                 f"{fmt(None if dbh is None else dbh * 100, 1)} | {get(m, 'qsm/cylinders', '')} |")
+                 f"{fmt(None if dbh is None else dbh * 100, 1)} | {get(m, 'qsm/cylinders', '')} | "
+                 f"{fmt(None if d['off'] is None else 100 * d['off'], 1)} % {verdict(d['v_off'])} | "
+                 f"{fmt(None if d['cover'] is None else 100 * d['cover'], 1)} % |")
     L.append("")
 
     L.append("## Where the time goes")

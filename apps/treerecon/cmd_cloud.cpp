@@ -102,7 +102,12 @@ static const bool registered = register_command(
         co.sor_std_ratio = kCloudSorStdRatio;
         PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
         // Wood and leaves: the skeleton and the cylinders are fitted to the wood only; the leaf
-        // points get leaf cards (--leaves scan); the outside accuracy is measured on both.
+        // points get leaf cards (--leaves scan); the outside accuracy is measured on both, and
+        // the fitted skeleton is pulled onto every point where it crosses a gap of the wood
+        // (fit_and_write). A skeleton of every point was measured worse on the shared clouds
+        // (issue #15, docs/real-scans.md): its branches into the foliage got pipe-model radii
+        // (invented area up on 11 of 15 clouds) and circles through leaves (median swept
+        // residual above 1.5x the direct one on all 15, was 12 of 15).
         WoodLeafResult classes;
         {
           auto s = ctx.report.stage("classify");

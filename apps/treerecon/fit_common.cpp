@@ -14,6 +14,7 @@
 #include "treerecon/io/point_cloud_io.h"
 #include "treerecon/io/qsm_io.h"
 #include "treerecon/io/skeleton_io.h"
+#include "treerecon/skeleton/compare.h"
 
 namespace treerecon::cli {
 
@@ -150,6 +151,23 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     fit = fit_skeleton(cloud, skeleton, fo, ctx.progress, ctx.report, cloud_source, skeleton_source);
   }
   report_fit(fit, ctx.report);
+  {
+    // The skeleton onto the scan where it crosses a gap of the wood (fit/fit.h): the wood of a
+    // leafy crown is sparse and gappy, and its skeleton's nodes and edges may lie in empty space.
+    auto s = ctx.report.stage("pull");
+    const PullStats ps = pull_to_points(fit, all_points);
+    ctx.report.set("fit/pulled_to_points", ps.moved);
+    ctx.report.set("fit/inserted_on_points", ps.inserted);
+  }
+  if (!ctx.global.report_path.empty()) {
+    // The fitted skeleton's support by every cleaned point (issue #15: no edge across empty
+    // space; skeleton/compare.h: max(5 cm, 2 r) with the swept radii), only with --report.
+    auto s = ctx.report.stage("fit/support");
+    const SkeletonSupport sup = skeleton_support(fit.skeleton, all_points);
+    ctx.report.set("fit/skeleton_off_points_share", sup.off_points_share);
+    ctx.report.set("fit/skeleton_point_coverage", sup.coverage);
+    ctx.report.set("fit/skeleton_length_m", sup.length);
+  }
   if (!fit.trunk_found) {
     ctx.progress.warn(cloud_source +
                       ": no trunk: no circular cross-section in the lowest fifth of the stem, so the stem radii there "

@@ -171,6 +171,30 @@ void report_fit(const FitResult& fit, Report& report);
 // the slices. A lateral's first cylinder takes its own node's radius (not the junction's).
 CylinderModel fit_cylinder_model(const FitResult& fit);
 
+// The fitted skeleton onto the scan (issue #15: no edge across empty space), against every
+// cleaned point (wood and leaves). A node farther than max(floor, radius_factor x r) from every
+// point (skeleton/compare.h's support criterion) lies in a gap: a bridge of the wood-only
+// skeleton across foliage, a leafy crown's hollow inside, a twig inside a thicker parent. Such
+// a node, and every node without a kept circle farther than pull x that tolerance, moves
+// towards its nearest point until it is within pull x the tolerance of it (the least move; a
+// kept circle's centre moves only when off the points). Then, for `passes` rounds, an edge with
+// a sample (every tolerance / 5) still off the points is split there by a new node on that
+// sample's nearest point (radius interpolated, or the child's at a junction; an unsampled slice
+// appended, so fit.slices keeps one entry per node), unless the sample is farther than
+// gap_factor x the tolerance from every point: a gap of the scan itself, which no split mends.
+// Deterministic; O(nodes log points) per pass.
+struct PullOptions {
+  double floor = 0.05;  // m
+  double radius_factor = 2.0;
+  double pull = 0.5;    // a moved node ends within pull x the tolerance of its nearest point
+  int passes = 6;       // rounds of splits
+  double gap_factor = 3.0;
+};
+struct PullStats {
+  std::size_t moved = 0, inserted = 0;
+};
+PullStats pull_to_points(FitResult& fit, const PointCloud& cloud, const PullOptions& options = {});
+
 // Units: the cloud's extent (largest bounding-box side) tells millimetres / feet from metres.
 enum class LengthUnit : std::uint8_t { Metre, Centimetre, Millimetre, Foot, Inch };
 LengthUnit parse_length_unit(const std::string& text, const std::string& option = "--units");
