@@ -106,7 +106,7 @@ static const bool registered = register_command(
         // the fitted skeleton is pulled onto every point where it crosses a gap of the wood
         // (fit_and_write). A skeleton of every point was measured worse on the shared clouds
         // (issue #15, docs/real-scans.md): its branches into the foliage got pipe-model radii
-        // (invented area up on 11 of 15 clouds) and circles through leaves (median swept
+        // (invented area up on 8-11 of 15 clouds) and circles through leaves (median swept
         // residual above 1.5x the direct one on all 15, was 12 of 15).
         WoodLeafResult classes;
         {
