@@ -82,7 +82,7 @@ static const bool registered = register_command(
     "clean", "Remove outliers, ground and stray clusters, merge a second scan, downsample (docs/clean.md)",
     [](CLI::App& sub) {
       auto a = std::make_shared<CleanArgs>();
-      sub.add_option("INPUT", a->input, "Point cloud (.ply .xyz .las)")->required();
+      sub.add_option("INPUT", a->input, "Point cloud (.ply .xyz .las .laz)")->required();
       sub.add_option("SECOND_SCAN", a->second, "A second scan of the same tree, registered onto INPUT and merged");
       sub.add_option("-o,--output", a->output, "Output point cloud (.ply .xyz .las)")->required();
       sub.add_option("--sor", a->sor, "Statistical outlier removal: K neighbours, STD ratio (default 16 2; 'off')")

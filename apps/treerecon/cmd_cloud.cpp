@@ -63,7 +63,7 @@ static const bool registered = register_command(
     "cloud", "Tree scan to mesh, cylinder model and error report: clean, skeleton, fit, mesh (docs/fit.md)",
     [](CLI::App& sub) {
       auto a = std::make_shared<CloudArgs>();
-      sub.add_option("INPUT", a->input, "Point cloud of one tree (.ply .xyz .las)")->required();
+      sub.add_option("INPUT", a->input, "Point cloud of one tree (.ply .xyz .las .laz)")->required();
       sub.add_option("SECOND_SCAN", a->second, "A second scan of the same tree, registered onto INPUT and merged");
       sub.add_option("--method", a->method, "Skeleton method: graph (default) or l1 (docs/skeleton.md)")
           ->check(CLI::IsMember({"l1", "graph"}));

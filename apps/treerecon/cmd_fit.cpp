@@ -19,7 +19,7 @@ static const bool registered = register_command(
     "fit", "Fit a skeleton to a cloud: cross-sections, sweeping, mesh, cylinder model (docs/fit.md)",
     [](CLI::App& sub) {
       auto a = std::make_shared<FitCommandArgs>();
-      sub.add_option("CLOUD", a->cloud, "Point cloud of the tree (.ply .xyz .las), ideally cleaned")->required();
+      sub.add_option("CLOUD", a->cloud, "Point cloud of the tree (.ply .xyz .las .laz), ideally cleaned")->required();
       sub.add_option("--skeleton", a->skeleton, "Skeleton of that cloud (.ply .json)")->required();
       add_fit_options(sub, a->fit);
       return [a](Context& ctx) {

@@ -111,7 +111,7 @@ ViewFileKind view_file_kind(const std::string& path) {
   }
   if (is_cloud_extension(ext)) return ViewFileKind::Cloud;
   throw InputError(path, "the viewer does not open '." + ext +
-                             "' files (clouds .ply .xyz .txt .asc .csv .las, skeletons .json .ply, meshes .glb .obj .ply, "
+                             "' files (clouds .ply .xyz .txt .asc .csv .las .laz, skeletons .json .ply, meshes .glb .obj .ply, "
                              "VOLUME.json, photos and masks .jpg .png, tables .csv, edit scripts .json)");
 }
 
