@@ -31,6 +31,9 @@ const SyntheticAxisTree& tree80k() {
   return t;
 }
 
+// Benchmark argument: 0 graph, 1 l1.
+SkeletonMethod method_of(std::int64_t arg) { return arg == 0 ? SkeletonMethod::Graph : SkeletonMethod::L1; }
+
 void run(benchmark::State& state, const PointCloud& cloud, SkeletonMethod method, const std::vector<AxisSegment>* axes) {
   SkeletonOptions o;
   o.method = method;
@@ -57,7 +60,7 @@ void run(benchmark::State& state, const PointCloud& cloud, SkeletonMethod method
 }
 
 void BM_Synthetic80k(benchmark::State& state) {
-  const auto method = state.range(0) == 0 ? SkeletonMethod::Graph : SkeletonMethod::L1;
+  const auto method = method_of(state.range(0));
   state.SetLabel(skeleton_method_name(method));
   run(state, tree80k().cloud, method, &tree80k().axes);
 }
@@ -66,7 +69,7 @@ BENCHMARK(BM_Synthetic80k)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Itera
 // Accuracy over seeds (bench/results/skeleton-accuracy.md): nine 80k-point synthetic trees
 // (seeds 1..9, 3 mm noise); median and minimum recall / precision, median wall seconds per skeleton.
 void BM_SyntheticSeeds(benchmark::State& state) {
-  const auto method = state.range(0) == 0 ? SkeletonMethod::Graph : SkeletonMethod::L1;
+  const auto method = method_of(state.range(0));
   state.SetLabel(skeleton_method_name(method));
   std::vector<double> recall, precision, seconds, tips;
   for (auto _ : state) {
@@ -124,6 +127,24 @@ void BM_SyntheticSeeds(benchmark::State& state) {
 }
 BENCHMARK(BM_SyntheticSeeds)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
 
+// Scaling (#17): both methods on the synthetic tree at 10k, 100k and 1M points (skeletonize
+// voxel-downsamples clouds above 200k points to ~150k first, so 1M measures that step too).
+void BM_Scaling(benchmark::State& state) {
+  const auto method = method_of(state.range(0));
+  const auto points = static_cast<std::size_t>(state.range(1));
+  state.SetLabel(skeleton_method_name(method));
+  SyntheticAxisTreeOptions to;
+  to.points = points;
+  to.seed = 11;
+  const SyntheticAxisTree t = make_synthetic_axis_tree(to);
+  run(state, t.cloud, method, &t.axes);
+}
+BENCHMARK(BM_Scaling)
+    ->ArgsProduct({{0, 1}, {10000, 100000, 1000000}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
+
 void BM_Shared(benchmark::State& state, const char* file) {
   const std::string path = std::string(TREERECON_SHARED_DATA) + "/clouds/" + file;
   if (!std::filesystem::exists(path)) {
@@ -132,7 +153,7 @@ void BM_Shared(benchmark::State& state, const char* file) {
   }
   static std::map<std::string, PointCloud> cache;
   if (!cache.count(path)) cache[path] = read_point_cloud(path);
-  const auto method = state.range(0) == 0 ? SkeletonMethod::Graph : SkeletonMethod::L1;
+  const auto method = method_of(state.range(0));
   state.SetLabel(skeleton_method_name(method));
   run(state, cache[path], method, nullptr);
 }

@@ -160,6 +160,10 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
     report.set("skeleton/l1/attraction_points", st.attraction_points);
     report.set("skeleton/l1/h0", st.h0);
     report.set("skeleton/l1/h_final", st.h_final);
+    report.set("skeleton/l1/h_median_start", st.h_median_start);
+    report.set("skeleton/l1/h_min_start", st.h_min_start);
+    report.set("skeleton/l1/bridges", st.bridges);
+    report.set("skeleton/l1/stray", st.stray);
     report.set("skeleton/l1/steps", st.steps);
     report.set("skeleton/l1/iterations", st.iterations);
     report.set("skeleton/l1/branches", st.branches);

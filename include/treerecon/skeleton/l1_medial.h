@@ -9,8 +9,24 @@
 // The support h starts at h0 = 2 d_bb / cbrt(|J|) and grows by h0 / 2 per step; after each
 // step, samples with sigma > 0.9 seed branches traced along their principal direction
 // (sec. 4.2), which are smoothed and frozen. Bridge points: branch ends are joined to the
-// nearest sample of another branch or of the unfrozen junction samples (sec. 4.3, done here
-// by a neighbour graph and the minimum spanning tree in finish_skeleton).
+// nearest sample of another branch or of the unfrozen junction samples ahead of the end
+// (sec. 4.3); with the samples' neighbour edges, the minimum spanning tree in finish_skeleton
+// connects the rest.
+// Adaptive support (not in the paper, #17): one h misses 1-2 cm twigs next to a 15 cm trunk.
+// Here every attraction point is a candidate sample and is first projected to the medial point
+// behind it by a shrinking ball (Ma et al. 2012) on the inner side of its PCA normal (the
+// convex side; the centroid where the points lie along a line), which gives its local radius
+// r_i; h_i = support_factor x the median r of its surface neighbours, clamped to
+// [h_min_spacings x attraction spacing, h_max_factor x h0]. Candidates whose projection is not
+// shared by others (a ball shrunk by noise or grown into a gap) are dropped, the rest thinned at
+// 0.7 r_i, best-agreeing first. The contraction, tracing, freezing and bridging then run with
+// the per-sample h_i.
+// Measured (bench/results/skeleton-accuracy.md, #17): after the medial projection, every
+// contraction setting tried lost accuracy on the synthetic trees (the samples already sit on
+// the axes; the localized median pulls them off where h_i < 2.8 r), so the default runs no
+// fixed-point iteration (iterations_per_step = 0) and the graph comes from the projected
+// samples' neighbour edges. The paper's setting: adaptive = false, iterations_per_step = 8,
+// max_steps = 4, h_growth = 1.5.
 #include <cstdint>
 
 #include "treerecon/cloud/kd_tree.h"
@@ -20,20 +36,30 @@
 namespace treerecon {
 
 struct L1MedialOptions {
-  std::size_t samples = 1000;       // |I|
-  std::size_t attraction_points = 10000;  // Q is voxel-downsampled to about this many
+  std::size_t samples = 1000;       // |I| without adaptive support (adaptive: every point of Q, thinned)
+  std::size_t attraction_points = 30000;  // Q is voxel-downsampled to about this many
   double mu = 0.35;                  // repulsion weight, in [0, 1/2)
   double sigma_branch = 0.9;         // directionality above which a sample is a branch candidate
-  int max_steps = 4;                 // h steps (h0, 1.5 h0, ...)
-  int iterations_per_step = 8;       // fixed-point iterations per h (stops earlier on convergence)
+  int max_steps = 1;                 // h steps (contraction, then branch tracing)
+  double h_growth = 1.0;             // h_i x h_growth per step (free samples)
+  int iterations_per_step = 0;       // fixed-point iterations per h (stops earlier on convergence)
   std::size_t input_points = 0;      // |J| for h0 (the full cloud's size); 0 = size of Q
   double h0 = 0.0;                   // 0 = 2 d_bb / cbrt(|J|)
+  double step = 1.0;                 // share of each fixed-point move taken (1 = the paper)
+  bool adaptive = true;              // per-sample support (above); false = the paper's global h
+  double support_factor = 3.5;       // adaptive: h_i = support_factor x medial-ball radius
+  double h_min_spacings = 2.5;       // smallest h_i, in attraction-point spacings
+  double h_max_factor = 2.0;         // largest h_i, x h0
   std::uint64_t seed = 1;
 };
 
 struct L1MedialStats {
   double h0 = 0.0;
-  double h_final = 0.0;
+  double h_final = 0.0;      // largest h_i at the end
+  double h_median_start = 0.0;
+  double h_min_start = 0.0;
+  std::size_t bridges = 0;
+  std::size_t stray = 0;     // samples dropped in small groups far from the rest
   int steps = 0;
   int iterations = 0;
   std::size_t branches = 0;
