@@ -4,7 +4,9 @@
 #   bench/accuracy/run.sh [WORK_DIR]        (default: a fresh folder under /tmp)
 # Environment: TREERECON (the CLI; default build/release/apps/treerecon/treerecon),
 # COUNT (trees, default 10), JOBS (trees processed at once, default 2), OUT (default
-# docs/accuracy.md), SPACING (eval surface sample spacing, default 0.01 m).
+# docs/accuracy.md), SPACING (eval surface sample spacing, default 0.01 m), NOISES (default
+# "tls 0.01 kinect"), METHOD (the skeleton method of the scan pipeline, default the CLI's),
+# SCAN_ONLY=1 (only the clean + skeleton pipeline).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 export bin="${TREERECON:-$root/build/release/apps/treerecon/treerecon}"
@@ -15,7 +17,8 @@ out="${OUT:-$root/docs/accuracy.md}"
 export spacing="${SPACING:-0.01}"
 species="oak,birch,pine,maple,willow"
 seed=100
-export noises="tls 0.01 kinect"
+export noises="${NOISES:-tls 0.01 kinect}"
+export method_args="${METHOD:+--method $METHOD}" scan_only="${SCAN_ONLY:-0}"
 [ -x "$bin" ] || { echo "accuracy: $bin not found (build the release preset)" >&2; exit 1; }
 mkdir -p "$work/reports" "$work/rec"
 export has_cloud=0
@@ -36,18 +39,20 @@ one_tree() {  # one_tree NAME: every pipeline on one tree of the datasets
   echo "accuracy: $name ($sp, $h m)" >&2
   # Single view: the front silhouette, the species and the height (the scan noise does not apply).
   tag="image__none__$name"
-  run "$tag" "$bin" --quiet image "$t/mask.png" --mask --species "$sp" --season winter --height "$h" \
-      -o "$work/rec/$tag.glb" &&
-    run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.glb" --truth "$t" --spacing "$spacing" \
-        --report "$work/reports/$tag.json" || true
+  if [ "$scan_only" != 1 ]; then
+    run "$tag" "$bin" --quiet image "$t/mask.png" --mask --species "$sp" --season winter --height "$h" \
+        -o "$work/rec/$tag.glb" &&
+      run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.glb" --truth "$t" --spacing "$spacing" \
+          --report "$work/reports/$tag.json" || true
+  fi
   for noise in $noises; do
     td="$work/data_$noise/$name"
     tag="scan__${noise}__$name"
     run "$tag.clean" "$bin" --quiet clean "$td/merged.ply" -o "$work/rec/$tag.clean.ply" &&
-      run "$tag" "$bin" --quiet skeleton "$work/rec/$tag.clean.ply" -o "$work/rec/$tag.json" &&
+      run "$tag" "$bin" --quiet skeleton "$work/rec/$tag.clean.ply" -o "$work/rec/$tag.json" $method_args &&
       run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.json" --truth "$td" --spacing "$spacing" \
           --report "$work/reports/$tag.json" || true
-    if [ "$has_cloud" = 1 ]; then
+    if [ "$has_cloud" = 1 ] && [ "$scan_only" != 1 ]; then
       tag="cloud__${noise}__$name"
       run "$tag" "$bin" --quiet cloud "$td/merged.ply" -o "$work/rec/$tag.glb" --qsm "$work/rec/$tag.csv" &&
         run "$tag.eval" "$bin" --quiet eval "$work/rec/$tag.csv" --truth "$td" --spacing "$spacing" \
