@@ -21,8 +21,9 @@ namespace {
 // Measured floors (bench/results/skeleton.md, skeleton-accuracy.md); the target is 0.95
 // for both. This sparse 12k tree (about 2 k points per m^2) measured graph 0.918 / 0.908 before
 // the junction rebuild and 0.898 / 0.878 after it (spurious junctions at low density; the 80k
-// trees gained 0.05 on both), hence the lower precision floor.
-constexpr double GRAPH_RECALL = 0.88, GRAPH_PRECISION = 0.86, L1_RECALL = 0.30, L1_PRECISION = 0.40;
+// trees gained 0.05 on both), hence the lower precision floor. L1 (#17, adaptive support) on
+// the same 12k tree: 0.683 / 0.876 (at this density it loses thin branches; 80k: 0.963 / 0.954).
+constexpr double GRAPH_RECALL = 0.88, GRAPH_PRECISION = 0.86, L1_RECALL = 0.63, L1_PRECISION = 0.82;
 
 // A modest fixture so the Debug suite stays fast; bench/skeleton_bench.cpp measures 80k points.
 const SyntheticAxisTree& small_tree() {
@@ -114,19 +115,18 @@ TEST(Skeletonize, RootStaysInTheTrunkWhenAJunctionIsLowOnTheStem) {
 }
 
 TEST(Skeletonize, L1MethodRecoversSyntheticAxes) {
-  // Smaller than the graph fixture: the contraction is the slow part in Debug.
-  const SyntheticAxisTree t = synthetic_tree(3000, 5);
+  // The graph method's fixture (12k points, georeferenced): adaptive support (#17).
+  const auto& t = small_tree();
   Report report;
   SkeletonOptions o;
   o.method = SkeletonMethod::L1;
-  o.samples = 120;
   const Skeleton s = skeletonize(t.cloud, "synthetic", o, Progress::silent(), report);
   expect_one_tree(s);
   const SkeletonAccuracy acc = compare_to_axes(s, t.axes, 0.05, 0.01, 0.01);
   std::printf("l1: recall %.3f precision %.3f nodes %zu tips %d\n", acc.recall, acc.precision, s.size(), s.tip_count());
   EXPECT_GE(acc.recall, L1_RECALL);
   EXPECT_GE(acc.precision, L1_PRECISION);
-  EXPECT_GT(report.metrics()["skeleton"]["l1"]["branches"].get<int>(), 0);
+  EXPECT_GT(report.metrics()["skeleton"]["l1"]["samples"].get<int>(), 0);
 }
 
 }  // namespace
