@@ -89,7 +89,7 @@ TEST(LazDecoder, FileInfoNamesTheLaszipCoding) {
   EXPECT_EQ(j["properties"], nlohmann::json({"x", "y", "z", "colours", "intensity"}));
 }
 
-// ---- bad input, made from a real file ----
+// ---- bad input, made from the committed fixture (format 3, 2,500 points in chunks of 1,000) ----
 
 std::string error_of(const std::vector<std::uint8_t>& bytes) {
   try {
@@ -100,7 +100,7 @@ std::string error_of(const std::vector<std::uint8_t>& bytes) {
   return "";
 }
 
-std::vector<std::uint8_t> spruce() { return slurp(test::shared_data("laz/treels_spruce.laz")); }
+std::vector<std::uint8_t> fixture_laz() { return slurp(test::fixture("laz/varied_fmt3.laz")); }
 
 // Byte offset of the LASzip VLR's payload (the file has one VLR, the LASzip one).
 std::size_t laz_vlr_payload(const std::vector<std::uint8_t>& f) {
@@ -110,8 +110,7 @@ std::size_t laz_vlr_payload(const std::vector<std::uint8_t>& f) {
 }
 
 TEST(LazDecoder, TruncatedFilesGiveOneClearError) {
-  TREERECON_REQUIRE_SHARED(test::shared_data("laz/treels_spruce.laz"));
-  const auto f = spruce();
+  const auto f = fixture_laz();
   // Cut at many places: inside the header, the VLR, the chunks, the chunk table.
   for (const std::size_t keep : {std::size_t{100}, std::size_t{300}, std::size_t{330}, std::size_t{400}, f.size() / 2,
                                  f.size() - 30, f.size() - 10, f.size() - 1}) {
@@ -128,8 +127,7 @@ TEST(LazDecoder, TruncatedFilesGiveOneClearError) {
 }
 
 TEST(LazDecoder, CorruptChunkTableAndChunks) {
-  TREERECON_REQUIRE_SHARED(test::shared_data("laz/treels_spruce.laz"));
-  const auto f = spruce();
+  const auto f = fixture_laz();
   std::int64_t table;
   std::uint32_t point_offset;
   std::memcpy(&point_offset, f.data() + 96, 4);
@@ -137,7 +135,7 @@ TEST(LazDecoder, CorruptChunkTableAndChunks) {
   {
     auto g = f;  // wrong chunk count
     g[static_cast<std::size_t>(table) + 4] = 7;
-    EXPECT_NE(error_of(g).find("corrupt LAZ chunk table: 7 chunks, but 83392 points in chunks of 50000 make 2"),
+    EXPECT_NE(error_of(g).find("corrupt LAZ chunk table: 7 chunks, but 2500 points in chunks of 1000 make 3"),
               std::string::npos)
         << error_of(g);
   }
@@ -162,8 +160,7 @@ TEST(LazDecoder, CorruptChunkTableAndChunks) {
 }
 
 TEST(LazDecoder, UnsupportedVlrContents) {
-  TREERECON_REQUIRE_SHARED(test::shared_data("laz/treels_spruce.laz"));
-  const auto f = spruce();
+  const auto f = fixture_laz();
   const std::size_t vlr = laz_vlr_payload(f);
   {
     auto g = f;
@@ -183,7 +180,7 @@ TEST(LazDecoder, UnsupportedVlrContents) {
   {
     auto g = f;
     g[vlr + 34] = 10;  // first item POINT14 in a point10 file
-    EXPECT_NE(error_of(g).find("do not match point format 0"), std::string::npos) << error_of(g);
+    EXPECT_NE(error_of(g).find("do not match point format 3"), std::string::npos) << error_of(g);
   }
   {
     auto g = f;
