@@ -1178,7 +1178,7 @@ PullStats pull_to_points(FitResult& fit, const PointCloud& cloud, const PullOpti
     const Eigen::Vector3d near = points[m.first].cast<double>() + origin;
     return (near - q) * (1.0 - target / d);
   };
-  auto tolerance = [&](double r) { return std::max(o.floor, o.radius_factor * r); };
+  auto tolerance = [&](double r) { return o.support.tolerance(r); };
   // Every node without a kept circle moves within pull x tol of the points, so that the edges
   // between such nodes stay near them; a kept circle's centre (bark within r of it) only when
   // it is off the points.

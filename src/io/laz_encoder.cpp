@@ -442,7 +442,7 @@ class Point14Enc {
   LayerEnc layers[kLayers];
 
   int first(const std::uint8_t* r) {
-    const P p = unpack(r);
+    const P p = P::from_bytes(r);
     current_ = (p.flags >> 4) & 3;
     ctx_[current_] = std::make_unique<Ctx>();
     ctx_[current_]->init_from(p);
@@ -450,7 +450,7 @@ class Point14Enc {
   }
 
   int encode(const std::uint8_t* raw) {
-    const P cur = unpack(raw);
+    const P cur = P::from_bytes(raw);
     Ctx* old = ctx_[current_].get();
     const P& lp0 = old->last;
     const int lr0 = lp0.returns & 15, ln0 = lp0.returns >> 4;
@@ -468,8 +468,8 @@ class Point14Enc {
     const int last_n = p.returns >> 4, last_r = p.returns & 15;
     const int n = cur.returns >> 4, r = cur.returns & 15;
     const bool gps_changed = cur.gps != p.gps;
-    std::uint32_t changed = (channel != current_ ? 64u : 0u) | (cur.source != p.source ? 32u : 0u) | (gps_changed ? 16u : 0u) |
-                            (cur.angle != p.angle ? 8u : 0u) | (n != last_n ? 4u : 0u);
+    std::uint32_t changed = (channel != current_ ? 64u : 0u) | (cur.source_id != p.source_id ? 32u : 0u) | (gps_changed ? 16u : 0u) |
+                            (cur.scan_angle != p.scan_angle ? 8u : 0u) | (n != last_n ? 4u : 0u);
     if (r == last_r) changed |= 0;
     else if (r == (last_r + 1) % 16) changed |= 1;
     else if (r == (last_r + 15) % 16) changed |= 2;
@@ -514,14 +514,14 @@ class Point14Enc {
     c->last_intensity[ii] = cur.intensity;
     layers[4].changed |= cur.intensity != p.intensity;
     if (changed & 8) {
-      c->ic_angle.compress(layers[5].enc, static_cast<std::uint16_t>(p.angle), static_cast<std::uint16_t>(cur.angle),
+      c->ic_angle.compress(layers[5].enc, static_cast<std::uint16_t>(p.scan_angle), static_cast<std::uint16_t>(cur.scan_angle),
                            gps_changed ? 1 : 0);
       layers[5].changed = true;
     }
     layers[6].enc.encode_symbol(c->user_data[p.user_data / 4].get(256), cur.user_data);
     layers[6].changed |= cur.user_data != p.user_data;
     if (changed & 32) {
-      c->ic_source.compress(layers[7].enc, p.source, cur.source, 0);
+      c->ic_source.compress(layers[7].enc, p.source_id, cur.source_id, 0);
       layers[7].changed = true;
     }
     if (gps_changed) {
@@ -534,30 +534,7 @@ class Point14Enc {
   }
 
  private:
-  struct P {
-    std::int32_t x = 0, y = 0, z = 0;
-    std::uint16_t intensity = 0;
-    std::uint8_t returns = 0, flags = 0, classification = 0, user_data = 0;
-    std::int16_t angle = 0;
-    std::uint16_t source = 0;
-    std::int64_t gps = 0;
-    bool gps_changed = false;
-  };
-  static P unpack(const std::uint8_t* r) {
-    P p;
-    p.x = load<std::int32_t>(r);
-    p.y = load<std::int32_t>(r + 4);
-    p.z = load<std::int32_t>(r + 8);
-    p.intensity = load<std::uint16_t>(r + 12);
-    p.returns = r[14];
-    p.flags = r[15];
-    p.classification = r[16];
-    p.user_data = r[17];
-    p.angle = load<std::int16_t>(r + 18);
-    p.source = load<std::uint16_t>(r + 20);
-    p.gps = load<std::int64_t>(r + 22);
-    return p;
-  }
+  using P = laz::Point14Fields;
   struct Ctx {
     P last;
     std::uint16_t last_intensity[8] = {};

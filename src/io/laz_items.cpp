@@ -361,8 +361,8 @@ void Point14V3::Context::init_from(const Point& p) {
   gps_times[0] = p.gps;
 }
 
-int Point14V3::first(const std::uint8_t* raw) {
-  Point p;
+Point14Fields Point14Fields::from_bytes(const std::uint8_t* raw) {
+  Point14Fields p;
   p.x = load<std::int32_t>(raw);
   p.y = load<std::int32_t>(raw + 4);
   p.z = load<std::int32_t>(raw + 8);
@@ -374,6 +374,11 @@ int Point14V3::first(const std::uint8_t* raw) {
   p.scan_angle = load<std::int16_t>(raw + 18);
   p.source_id = load<std::uint16_t>(raw + 20);
   p.gps = load<std::int64_t>(raw + 22);
+  return p;
+}
+
+int Point14V3::first(const std::uint8_t* raw) {
+  const Point p = Point14Fields::from_bytes(raw);
   current_ = (p.flags >> 4) & 3;
   contexts_[current_] = std::make_unique<Context>();
   contexts_[current_]->init_from(p);

@@ -114,6 +114,19 @@ struct Layer {
   }
 };
 
+// The fields of a point14 record (LAS 1.4 formats 6-10, its first 30 bytes), as the layered
+// coder predicts them; shared by the decoder and the test encoder.
+struct Point14Fields {
+  std::int32_t x = 0, y = 0, z = 0;
+  std::uint16_t intensity = 0;
+  std::uint8_t returns = 0, flags = 0, classification = 0, user_data = 0;
+  std::int16_t scan_angle = 0;
+  std::uint16_t source_id = 0;
+  std::int64_t gps = 0;  // bits of the double
+  bool gps_changed = false;
+  static Point14Fields from_bytes(const std::uint8_t* raw);
+};
+
 class Point14V3 {
  public:
   static constexpr int kSize = 30;
@@ -125,15 +138,7 @@ class Point14V3 {
   Layer layers[kLayers];  // xy+returns+channel, z, class, flags, intensity, angle, user, source, gps
 
  private:
-  struct Point {
-    std::int32_t x = 0, y = 0, z = 0;
-    std::uint16_t intensity = 0;
-    std::uint8_t returns = 0, flags = 0, classification = 0, user_data = 0;
-    std::int16_t scan_angle = 0;
-    std::uint16_t source_id = 0;
-    std::int64_t gps = 0;  // bits of the double
-    bool gps_changed = false;
-  };
+  using Point = Point14Fields;
   struct Context {
     bool unused = true;
     Point last;

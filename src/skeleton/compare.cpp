@@ -84,12 +84,20 @@ SkeletonAccuracy compare_to_axes(const Skeleton& skeleton, const std::vector<Axi
 
 SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
                                  const SkeletonSupportOptions& o) {
-  SkeletonSupport out;
   std::vector<Eigen::Vector3f> points;
   points.reserve(cloud.size());
   for (const auto& p : cloud.positions()) {
     if (p.allFinite()) points.push_back(p);
   }
+  if (points.empty()) return {};
+  const KdTree tree(points);
+  return skeleton_support(skeleton, tree, cloud.origin(), o);
+}
+
+SkeletonSupport skeleton_support(const Skeleton& skeleton, const KdTree& cloud_tree, const Eigen::Vector3d& origin,
+                                 const SkeletonSupportOptions& o) {
+  SkeletonSupport out;
+  const std::vector<Eigen::Vector3f>& points = cloud_tree.points();
   out.points = points.size();
   // Samples along the edges, relative to the cloud's origin, each with its tolerance.
   std::vector<Eigen::Vector3f> samples;
@@ -97,14 +105,13 @@ SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& clo
   std::vector<double> weight;
   for (const auto& s : skeleton_segments(skeleton)) {
     sample_segment(s, o.step, [&](const Eigen::Vector3d& p, double w) {
-      samples.push_back((p - cloud.origin()).cast<float>());
-      tolerance.push_back(static_cast<float>(std::max(o.floor, o.radius_factor * s.radius)));
+      samples.push_back((p - origin).cast<float>());
+      tolerance.push_back(static_cast<float>(o.tolerance(s.radius)));
       weight.push_back(w);
     });
   }
   if (samples.empty() || points.empty()) return out;
 
-  const KdTree cloud_tree(points);
   for (std::size_t i = 0; i < samples.size(); ++i) {
     out.length += weight[i];
     const float d2 = cloud_tree.nearest(samples[i]).second;

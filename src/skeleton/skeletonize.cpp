@@ -178,7 +178,7 @@ Skeleton skeletonize(const PointCloud& input, const std::string& source, const S
   {
     // Support by the points (#17: no edge across empty space, coverage of the points).
     auto stage = report.stage("skeleton/support");
-    const SkeletonSupport sup = skeleton_support(s, cloud);
+    const SkeletonSupport sup = skeleton_support(s, tree, cloud.origin());  // cloud: finite points
     report.set("skeleton/off_points_share", sup.off_points_share);
     report.set("skeleton/point_coverage", sup.coverage);
   }

@@ -23,6 +23,7 @@
 #include "treerecon/core/progress.h"
 #include "treerecon/core/report.h"
 #include "treerecon/core/skeleton.h"
+#include "treerecon/skeleton/compare.h"
 
 namespace treerecon {
 
@@ -184,8 +185,7 @@ CylinderModel fit_cylinder_model(const FitResult& fit);
 // gap_factor x the tolerance from every point: a gap of the scan itself, which no split mends.
 // Deterministic; O(nodes log points) per pass.
 struct PullOptions {
-  double floor = 0.05;  // m
-  double radius_factor = 2.0;
+  SkeletonSupportOptions support;  // the criterion: max(floor, radius_factor x r)
   double pull = 0.5;    // a moved node ends within pull x the tolerance of its nearest point
   int passes = 6;       // rounds of splits
   double gap_factor = 3.0;

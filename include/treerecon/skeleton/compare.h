@@ -5,6 +5,7 @@
 // both restricted to axes of radius >= min_radius: skeleton length near thinner axes only is
 // left out of precision (neither a hit nor a miss). Lengths are sampled every `step` metres.
 // Brute force over segments: O(samples x segments), fine for a few thousand of each.
+#include <algorithm>
 #include <vector>
 
 #include <Eigen/Core>
@@ -13,6 +14,8 @@
 #include "treerecon/core/skeleton.h"
 
 namespace treerecon {
+
+class KdTree;
 
 struct AxisSegment {
   Eigen::Vector3d a = Eigen::Vector3d::Zero();
@@ -45,6 +48,8 @@ struct SkeletonSupportOptions {
   double radius_factor = 2.0;
   double step = 0.01;          // m
   int coverage_k = 8;
+  // The distance within which a skeleton piece of radius r counts as on the points.
+  double tolerance(double r) const { return std::max(floor, radius_factor * r); }
 };
 
 struct SkeletonSupport {
@@ -56,6 +61,10 @@ struct SkeletonSupport {
 };
 
 SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
+                                 const SkeletonSupportOptions& options = {});
+// The same against a k-d tree already built over finite points relative to `origin` (saves
+// building one again where the caller has it).
+SkeletonSupport skeleton_support(const Skeleton& skeleton, const KdTree& points, const Eigen::Vector3d& origin,
                                  const SkeletonSupportOptions& options = {});
 
 // Distance from p to the segment [a, b].
