@@ -15,6 +15,7 @@ option(TREERECON_BUILD_FUZZ "Build libFuzzer targets (clang only)" OFF)
 option(TREERECON_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
 include(TreereconHelpers)
 
 # Dependencies: Debian packages only (scripts/setup-deps.sh).
@@ -58,6 +59,7 @@ treerecon_module(view DEPS treerecon::core treerecon::io treerecon::cloud treere
                  treerecon::image treerecon::mesh treerecon::eval PkgConfig::HTTPLIB)
 include(TreereconViewer)
 treerecon_embed_viewer(treerecon_view)
+include(TreereconInstall)
 
 add_subdirectory(apps/treerecon)
 

@@ -25,12 +25,14 @@ function(treerecon_module name)
   endif()
   add_library(treerecon_${name} STATIC ${sources})
   add_library(treerecon::${name} ALIAS treerecon_${name})
-  target_include_directories(treerecon_${name} PUBLIC ${PROJECT_SOURCE_DIR}/include
+  target_include_directories(treerecon_${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                                      $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
                                                PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(treerecon_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   target_compile_definitions(treerecon_${name} PUBLIC TREERECON_VERSION="${PROJECT_VERSION}")
-  set_target_properties(treerecon_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(treerecon_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${name})
   treerecon_warnings(treerecon_${name})
   treerecon_sanitize(treerecon_${name})
   set_property(GLOBAL APPEND PROPERTY TREERECON_MODULES treerecon::${name})
+  install(TARGETS treerecon_${name} EXPORT treereconTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 endfunction()

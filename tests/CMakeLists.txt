@@ -29,3 +29,11 @@ else()
   set_tests_properties(view_e2e PROPERTIES DISABLED TRUE)
 endif()
 set_tests_properties(view_e2e PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The installed package (#18): `cmake --install` into a temporary prefix, then examples/embed
+# finds it with find_package(treerecon), links treerecon::treerecon, builds and runs.
+add_test(NAME embed_example
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/tmp/embed_example -DCONFIG=$<CONFIG>
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_example.cmake)
+set_tests_properties(embed_example PROPERTIES TIMEOUT 600)
