@@ -4,12 +4,23 @@
 
 #include <cstdio>
 
+#include "treerecon/core/error.h"
+
 namespace treerecon {
 
-Progress::Progress(bool quiet) : quiet_(quiet), tty_(::isatty(STDERR_FILENO) == 1) {}
+Progress::Progress(bool quiet) : Progress(quiet ? Output::Warnings : Output::All) {}
+
+Progress::Progress(Output output)
+    : quiet_(output != Output::All),
+      print_warnings_(output != Output::None),
+      tty_(::isatty(STDERR_FILENO) == 1) {}
 
 Progress& Progress::silent() {
-  static Progress p(true);
+  static Progress& p = [] () -> Progress& {
+    static Progress q(Output::None);
+    q.keep_warnings_ = false;  // shared by every caller: keeping them would only grow
+    return q;
+  }();
   return p;
 }
 
@@ -18,10 +29,30 @@ void Progress::set_listener(Listener listener) {
   listener_ = std::move(listener);
 }
 
+void Progress::set_warning_listener(WarningListener listener) {
+  std::lock_guard lock(mutex_);
+  warning_listener_ = std::move(listener);
+}
+
+void Progress::cancel() noexcept {
+  if (this == &silent()) return;  // shared: one caller must not stop another's work
+  cancelled_.store(true, std::memory_order_relaxed);
+}
+
+void Progress::throw_if_cancelled() const {
+  if (cancelled()) throw Cancelled(step_.empty() ? "treerecon" : step_, "cancelled");
+}
+
+std::vector<std::string> Progress::warnings() const {
+  std::lock_guard lock(mutex_);
+  return warnings_;
+}
+
 void Progress::begin(const std::string& step, std::size_t total) {
   std::lock_guard lock(mutex_);
-  if (listener_) listener_(step, 0, total);
   step_ = step;
+  throw_if_cancelled();
+  if (listener_) listener_(step, 0, total);
   total_ = total;
   if (quiet_) return;
   last_decile_ = -1;
@@ -35,8 +66,9 @@ void Progress::begin(const std::string& step, std::size_t total) {
 }
 
 void Progress::update(std::size_t done) {
-  if (quiet_ && !listener_) return;  // unlocked read: the listener is set before work starts
+  if (quiet_ && !listener_ && !cancelled()) return;  // unlocked read: set before work starts
   std::lock_guard lock(mutex_);
+  throw_if_cancelled();
   if (listener_ && !step_.empty()) listener_(step_, done, total_);
   if (quiet_ || total_ == 0) return;
   const int decile = static_cast<int>(10.0 * static_cast<double>(done) / static_cast<double>(total_));
@@ -80,6 +112,9 @@ void Progress::message(const std::string& line) {
 
 void Progress::warn(const std::string& line) {
   std::lock_guard lock(mutex_);
+  if (keep_warnings_) warnings_.push_back(line);
+  if (warning_listener_) warning_listener_(line);
+  if (!print_warnings_) return;
   std::fprintf(stderr, "%swarning: %s\n", tty_ && !quiet_ ? "\r\033[K" : "", line.c_str());
   std::fflush(stderr);
 }

@@ -213,8 +213,9 @@ struct CloudEntry {
 struct Job {
   int id = 0;
   std::string task;
-  std::string state = "running";  // running, done, failed
+  std::string state = "running";  // running, done, failed, cancelled
   std::string step;
+  std::vector<std::string> warnings;  // the library's warnings, as the CLI prints them
   std::size_t done = 0, total = 0;
   std::string error;
   std::vector<std::string> outputs;
@@ -253,6 +254,7 @@ struct ViewServer::Impl {
   std::map<int, Job> jobs;
   int next_job = 1;
   bool job_running = false;
+  std::shared_ptr<Progress> job_progress;  // the running job's, for /api/job/cancel
   std::thread job_thread;
 
   // Registers a file under a unique name; returns the name.
@@ -407,8 +409,9 @@ struct ViewServer::Impl {
     j.task = task;
     jobs[id] = j;
     job_running = true;
-    job_thread = std::thread([this, id, task, work = std::move(work)] {
-      Progress progress(true);
+    job_progress = std::make_shared<Progress>(Progress::Output::None);
+    job_thread = std::thread([this, id, task, work = std::move(work), shared = job_progress] {
+      Progress& progress = *shared;
       progress.set_listener([this, id](const std::string& step, std::size_t done, std::size_t total) {
         std::lock_guard l(job_mutex);
         Job& job = jobs[id];
@@ -416,12 +419,20 @@ struct ViewServer::Impl {
         job.done = done;
         job.total = total;
       });
+      progress.set_warning_listener([this, id](const std::string& warning) {
+        std::lock_guard l(job_mutex);
+        jobs[id].warnings.push_back(warning);
+      });
       Report report;
       report.set_command(task);
       std::vector<std::string> outputs;
       std::string error;
+      bool cancelled = false;
       try {
         outputs = work(progress, report);
+      } catch (const Cancelled& e) {
+        cancelled = true;
+        error = e.what();
       } catch (const HttpError& e) {
         error = e.message;
       } catch (const std::exception& e) {
@@ -429,12 +440,13 @@ struct ViewServer::Impl {
       }
       std::lock_guard l(job_mutex);
       Job& job = jobs[id];
-      job.state = error.empty() ? "done" : "failed";
+      job.state = cancelled ? "cancelled" : error.empty() ? "done" : "failed";
       job.error = error;
       job.outputs = outputs;
       job.report = report.to_json();
       job.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - job.start).count();
       job_running = false;
+      job_progress.reset();
       if (!options.quiet) {
         std::fprintf(stderr, "view: %s %s%s\n", task.c_str(), error.empty() ? "done" : "failed: ", error.c_str());
       }
@@ -451,7 +463,17 @@ struct ViewServer::Impl {
         j.state == "running" ? std::chrono::duration<double>(std::chrono::steady_clock::now() - j.start).count() : j.seconds;
     return {{"id", j.id},         {"task", j.task},       {"state", j.state},     {"step", j.step},
             {"done", j.done},     {"total", j.total},     {"error", j.error},     {"outputs", j.outputs},
-            {"report", j.report}, {"seconds", secs}};
+            {"report", j.report}, {"seconds", secs},      {"warnings", j.warnings}};
+  }
+
+  // Asks the running job to stop at its next progress step; a no-op when it has ended.
+  nlohmann::json cancel_job(int id) {
+    std::lock_guard lock(job_mutex);
+    auto it = jobs.find(id);
+    if (it == jobs.end()) throw HttpError{404, "no run with id " + std::to_string(id)};
+    const bool running = it->second.state == "running" && job_running && job_progress;
+    if (running) job_progress->cancel();
+    return {{"id", id}, {"cancelling", running}};
   }
 
   int run_task(const nlohmann::json& body);
@@ -1106,6 +1128,11 @@ void ViewServer::Impl::routes() {
              if (used == 0 || used != id.size()) throw HttpError{400, "'id' must be a number"};
              send_json(res, job_json(v));
            }));
+  http.Post("/api/job/cancel", wrap([this](const Request& req, Response& res) {
+              const nlohmann::json body = parse_body(req);
+              if (!body.contains("id") || !body["id"].is_number_integer()) throw HttpError{400, "'id' must be a number"};
+              send_json(res, cancel_job(body["id"].get<int>()));
+            }));
 
   http.Post("/api/edit", wrap([this](const Request& req, Response& res) {
               const nlohmann::json body = parse_body(req);

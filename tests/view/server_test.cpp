@@ -371,6 +371,18 @@ TEST_F(ViewServerTest, RunsWithProgressPolling) {
   EXPECT_TRUE(job["report"]["metrics"].is_object());
   EXPECT_TRUE(fs::exists(dir_ / "out" / "grid_clean.ply"));
   EXPECT_EQ(read_point_cloud((dir_ / "out" / "grid_clean.ply").string()).size(), 400u);
+  EXPECT_TRUE(job["warnings"].is_array()) << job.dump();
+  // An ended run cannot be cancelled; an unknown one is a 404, a malformed id a 400.
+  auto cancel = client_->Post("/api/job/cancel", nlohmann::json{{"id", id}}.dump(), "application/json");
+  ASSERT_TRUE(cancel);
+  ASSERT_EQ(cancel->status, 200) << cancel->body;
+  EXPECT_EQ(nlohmann::json::parse(cancel->body)["cancelling"], false);
+  auto unknown = client_->Post("/api/job/cancel", R"({"id": 9999})", "application/json");
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->status, 404);
+  auto bad = client_->Post("/api/job/cancel", R"({"id": "x"})", "application/json");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
 }
 
 TEST(ViewAssets, PageIsEmbedded) {

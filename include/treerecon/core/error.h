@@ -35,4 +35,10 @@ class InternalError : public Error {
   using Error::Error;
 };
 
+// The caller asked a long call to stop (Progress::cancel()); thrown at the next progress step.
+class Cancelled : public Error {
+ public:
+  using Error::Error;
+};
+
 }  // namespace treerecon
