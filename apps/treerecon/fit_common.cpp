@@ -158,6 +158,9 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     const PullStats ps = pull_to_points(fit, all_points);
     ctx.report.set("fit/pulled_to_points", ps.moved);
     ctx.report.set("fit/inserted_on_points", ps.inserted);
+    ctx.report.set("fit/rerouted_edges", ps.rerouted);
+    ctx.report.set("fit/rerouted_nodes", ps.rerouted_nodes);
+    ctx.report.set("fit/unrouted_edges", ps.unrouted);
   }
   if (!ctx.global.report_path.empty()) {
     // The fitted skeleton's support by every cleaned point (issue #15: no edge across empty

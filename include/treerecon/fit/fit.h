@@ -189,9 +189,16 @@ struct PullOptions {
   double pull = 0.5;    // a moved node ends within pull x the tolerance of its nearest point
   int passes = 6;       // rounds of splits
   double gap_factor = 3.0;
+  // Then every edge still off the points follows the shortest path through them (pull.cpp).
+  bool reroute = true;
+  double hop_factor = 1.5;    // longest hop of the path, x the tolerance
+  double max_stretch = 3.0;   // longest path, x the edge's length (+ 2 tolerances)
+  double chord_margin = 0.8;  // the thinned path's edges stay within this x the tolerance
+  int max_expansions = 400;   // A* steps per edge
 };
 struct PullStats {
   std::size_t moved = 0, inserted = 0;
+  std::size_t rerouted = 0, rerouted_nodes = 0, unrouted = 0;  // edges through the points, their new nodes, edges left
 };
 PullStats pull_to_points(FitResult& fit, const PointCloud& cloud, const PullOptions& options = {});
 
