@@ -4,10 +4,16 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
+#include <nlohmann/json.hpp>
+
+#include "test_util.h"
 #include "treerecon/core/random.h"
 #include "treerecon/fit/fit.h"
+#include "treerecon/io/point_cloud_io.h"
 #include "treerecon/skeleton/compare.h"
 
 namespace treerecon {
@@ -111,6 +117,37 @@ TEST(PullToPoints, ADetourLongerThanTheStretchLimitIsNotTaken) {
   EXPECT_EQ(st.rerouted, 0u);
   EXPECT_EQ(st.unrouted, 1u);
   EXPECT_EQ(fit.skeleton.size(), 2u);
+}
+
+}  // namespace
+}  // namespace treerecon
+
+namespace treerecon {
+namespace {
+
+// Regression on a shared leaf-on scan (AdTree's tree 30, every second point: ~5,250): the
+// wood is fragments among leaves, so the fitted skeleton has edges off the points; some of
+// them must be led through the points, and the share off them must not grow.
+TEST(PullToPoints, SharedLeafyScanReroutesSomeEdges) {
+  const std::string path = test::shared_data("clouds/adtree_tree30.xyz");
+  TREERECON_REQUIRE_SHARED(path);
+  const PointCloud full = read_point_cloud(path);
+  PointCloud thin;
+  thin.set_origin(full.origin());
+  for (std::size_t i = 0; i < full.size(); i += 2) thin.add_world(full.world(i));
+  const std::filesystem::path d = test::temp_dir();
+  const std::string in = (d / "tree30_half.ply").string();
+  write_point_cloud(in, thin);
+  const auto r = test::run_cli("cloud " + in + " -o " + (d / "t.obj").string() + " --report " +
+                               (d / "r.json").string() + " --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream rin(d / "r.json");
+  const auto m = nlohmann::json::parse(rin)["metrics"]["fit"];
+  EXPECT_GE(m["rerouted_edges"].get<int>(), 1);
+  EXPECT_GE(m["rerouted_nodes"].get<int>(), m["rerouted_edges"].get<int>());
+  // Measured (dev build, 2026-12-17 06:35 UTC): 2 edges rerouted (2 nodes), 144 left, 32.8 %
+  // of the length off the points, coverage 24 %; 19.8 s in Debug at load 17 (shared machine).
+  EXPECT_LE(m["skeleton_off_points_share"].get<double>(), 0.35);
 }
 
 }  // namespace
