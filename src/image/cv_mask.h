@@ -31,4 +31,9 @@ inline int odd_kernel(double v) {
   return k % 2 == 0 ? k + 1 : k;
 }
 
+// GrabCut seeds its colour models with k-means on OpenCV's thread-global RNG: reset it before every
+// call so a mask depends on its input only, not on what ran before in the process.
+inline constexpr std::uint64_t kGrabCutRngSeed = 0x7265636f6eULL;
+inline void reset_grabcut_rng() { cv::theRNG().state = kGrabCutRngSeed; }
+
 }  // namespace treerecon::detail

@@ -55,6 +55,7 @@ Mask run(const RgbImage& photo, cv::Mat& img, cv::Mat& gc, cv::Rect roi, int ite
   if (has_fg && has_bg && roi.width >= 2 && roi.height >= 2) {
     try {
       cv::Mat sub = gc(roi);
+      detail::reset_grabcut_rng();
       cv::grabCut(img(roi), sub, cv::Rect(), bgd, fgd, std::max(1, iterations), cv::GC_INIT_WITH_MASK);
     } catch (const cv::Exception&) {
       // Degenerate colour models (one colour only): keep the trimap's own decision.

@@ -46,10 +46,11 @@ constexpr double kTrunkSearchFrac = 0.15;
 constexpr double kCrownUpperFrac = 0.6;     // of the tree height: the rows whose centroid the trunk stands under
 constexpr double kTrunkOffCentre = 0.05;    // counted rows per column of distance from that centroid
 constexpr double kMaxTrunkWidthFrac = 0.1;  // of the tree height: the widest trunk   // lowest share of the tree where the trunk column is sought
-constexpr double kTrunkGapFrac = 0.02;      // of the height: this many rows like their flanks end the trunk
+constexpr double kTrunkGapFrac = 0.04;      // of the height: this many rows like their flanks end the trunk
 constexpr double kTrunkContrast = 8.0;      // Lab distance of the trunk strip from its flanks
 constexpr double kTrunkLeanCost = 0.5;      // Lab units per pixel of offset from the previous row
 constexpr double kRoiMarginFrac = 0.125;    // of the tree box: margin GrabCut sees around the tree
+constexpr double kProfileRadiusFrac = 1.0 / 150;  // of the width: running maximum of the height profile
 constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
 constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
 constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
@@ -324,8 +325,9 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
           hgt[static_cast<std::size_t>(x)] = horizon[static_cast<std::size_t>(x)] - y;
           break;
         }
-    // A running maximum over a few columns: leafless crowns are ragged.
-    const int r = std::max(1, W / 50);
+    // A running maximum over a few columns: leafless crowns are ragged. It stays narrower than
+    // the notch between two crowns that touch low down, or the valley is filled in.
+    const int r = std::max(1, static_cast<int>(kProfileRadiusFrac * W));
     std::vector<double> prof(static_cast<std::size_t>(W), 0);
     for (int x = b0.x; x < b0.x + b0.width; ++x)
       for (int k = std::max(b0.x, x - r); k <= std::min(b0.x + b0.width - 1, x + r); ++k)
@@ -459,7 +461,8 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
   const int strip_half = std::max(1, trunk_w / 2), margin_half = std::max(3, trunk_w * 3 / 2);
   // Where the trunk meets the ground: going down the strip from the horizon, the trunk is a
   // vertical object whose colour differs from what lies beside it on both sides; where the strip
-  // looks like its flanks for 2 % of the height, it is the ground. A forest line, a fence or a wall
+  // looks like its flanks for 4 % of the height, it is the ground (a roof line, a fence rail
+  // or a shadow band crossing the trunk is thinner). A forest line, a fence or a wall
   // behind the trunk is beside it too, so the trunk no longer stops there.
   int trunk_end = H;
   std::vector<int> trunk_centre(static_cast<std::size_t>(H), trunk_x);
@@ -552,6 +555,7 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     }
     cv::Mat bgd, fgd;
     try {
+      detail::reset_grabcut_rng();
       cv::grabCut(img_g, gc_g, cv::Rect(), bgd, fgd, options.grabcut_iterations, cv::GC_INIT_WITH_MASK);
       cv::Mat back;
       cv::resize(gc_g, back, roi.size(), 0, 0, cv::INTER_NEAREST);

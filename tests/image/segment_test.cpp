@@ -1,6 +1,6 @@
 // Automatic photo masks: one generated photo with a known tree per failure class seen on real
 // photos (grey cloudy sky, greyscale, backlit silhouette, trunk before a forest line, two trees
-// and --pick, a crown cut by the frame), the confidence, and the --box / --pick flags.
+// and --pick, a crown cut by the frame, a trunk before a wall or a fence), the confidence, and the --box / --pick flags.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -29,6 +29,9 @@ struct Scene {
   bool forest_line = false;  // a dark green band along the horizon behind the trunk
   bool second_tree = false;  // a smaller tree at the left
   bool cut_by_top = false;   // the crown runs off the top of the photo
+  bool building = false;     // a beige wall with a dark roof line along the horizon behind the trunk
+  bool fence = false;        // dark vertical slats along the horizon behind the trunk
+  bool edge_tree = false;    // a tall tree cut by the left edge whose crown touches the centre one
 };
 
 struct Generated {
@@ -108,8 +111,18 @@ Generated generate(const Scene& sc) {
     band += cv::Scalar(30, 70, 30);
     band.convertTo(img.rowRange(175, kHorizon), CV_8UC3);
   }
+  if (sc.building) {
+    cv::Mat wall(kHorizon - 160, kW, CV_32FC3);
+    rng.fill(wall, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(4));
+    wall += cv::Scalar(190, 175, 140);
+    wall.convertTo(img.rowRange(160, kHorizon), CV_8UC3);
+    img.rowRange(160, 168).setTo(cv::Scalar(60, 55, 50));
+  }
+  if (sc.fence)
+    for (int x = 0; x < kW; x += 9) img(cv::Rect(x, 185, 4, kHorizon - 185)).setTo(cv::Scalar(70, 60, 50));
   Generated g;
   cv::Mat truth(kH, kW, CV_8U, cv::Scalar(0)), second(kH, kW, CV_8U, cv::Scalar(0));
+  if (sc.edge_tree) draw_tree(img, second, cv::Point(40, 130), cv::Size(95, 90), 40, 12, sc, rng);
   if (sc.second_tree) draw_tree(img, second, cv::Point(55, 135), cv::Size(40, 40), 55, 10, sc, rng);
   if (sc.cut_by_top)
     draw_tree(img, truth, cv::Point(200, 50), cv::Size(95, 100), 200, 18, sc, rng);
@@ -186,6 +199,24 @@ TEST(MaskSegment, TrunkBeforeAForestLine) {
   for (int x : {15, 340}) EXPECT_FALSE(r.mask.at(x, 200)) << "forest line at x " << x;
 }
 
+// A trunk before a wall or a fence: the trunk continues down to the ground in front of them, and
+// neither the wall nor the fence becomes part of the tree.
+TEST(MaskSegment, TrunkBeforeABuildingOrAFence) {
+  for (const bool building : {true, false}) {
+    Scene sc;
+    sc.building = building;
+    sc.fence = !building;
+    const Generated g = generate(sc);
+    const PhotoSegmentation r = segment(g);
+    EXPECT_GE(mask_iou(r.mask, g.tree), 0.85) << (building ? "building" : "fence");
+    int lowest = -1;
+    for (int y = 0; y < kH; ++y)
+      if (r.mask.at(200, y)) lowest = y;
+    EXPECT_GE(lowest, kHorizon + 5) << (building ? "building" : "fence") << ": the trunk stops at it";
+    for (int x : {15, 340}) EXPECT_FALSE(r.mask.at(x, 200)) << (building ? "building" : "fence") << " at x " << x;
+  }
+}
+
 // Two trees: the one nearest the centre by default, the other with --pick.
 TEST(MaskSegment, TwoTreesNearestCentreOrPick) {
   Scene sc;
@@ -217,13 +248,19 @@ TEST(MaskSegment, BoxUsesGrabCutFromTheBox) {
 }
 
 TEST(MaskSegment, Deterministic) {
-  Scene sc;
-  sc.sky = Scene::Sky::GreyClouds;
-  sc.forest_line = true;
-  const Generated g = generate(sc);
-  const PhotoSegmentation a = segment(g), b = segment(g);
-  EXPECT_EQ(a.mask.pixels, b.mask.pixels);
-  EXPECT_EQ(a.confidence, b.confidence);
+  Scene grey, edge;
+  grey.sky = Scene::Sky::GreyClouds;
+  grey.forest_line = true;
+  edge.edge_tree = true;  // GrabCut decides much here: its start matters
+  for (const Scene& sc : {grey, edge}) {
+    const Generated g = generate(sc);
+    const PhotoSegmentation a = segment(g);
+    // GrabCut's k-means draws from OpenCV's global RNG: what ran before must not change the mask.
+    cv::theRNG() = cv::RNG(987654321);
+    const PhotoSegmentation b = segment(g);
+    EXPECT_EQ(a.mask.pixels, b.mask.pixels);
+    EXPECT_EQ(a.confidence, b.confidence);
+  }
 }
 
 TEST(MaskSegment, NoSkyGivesAnErrorThatSaysWhatToDo) {
