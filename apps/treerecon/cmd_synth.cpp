@@ -12,6 +12,7 @@
 #include "treerecon/core/file.h"
 #include "treerecon/growth/parameters.h"
 #include "treerecon/synth/dataset.h"
+#include "treerecon/synth/plot.h"
 
 namespace treerecon::cli {
 namespace {
@@ -29,7 +30,48 @@ struct SynthArgs {
   double height = 0;
   int cycles = 12;
   bool no_ground = false;
+  int plot = 0;  // > 0: one plot of this many trees (synth/plot.h)
+  double plot_size = 0;
+  std::string scanner = "tls";
+  int stations = 0;
+  double angular_step = 0.4;
+  double density = 20.0;
 };
+
+// --plot N: one plot scan with per-point tree ids (docs/segment.md).
+void run_plot(const SynthArgs& a, const std::vector<std::string>& species, Context& ctx) {
+  synth::PlotSpec spec;
+  spec.trees = a.plot;
+  spec.size = a.plot_size;
+  spec.seed = a.seed;
+  spec.species = species;
+  if (a.height > 0) spec.height_min = spec.height_max = a.height;
+  spec.max_cycles = a.cycles;
+  spec.leaves = a.leaves;
+  spec.scanner = a.scanner == "als" ? synth::PlotScanner::Als : synth::PlotScanner::Tls;
+  spec.stations = a.stations;
+  spec.angular_step_deg = a.angular_step;
+  spec.als_density = a.density;
+  synth::SynthPlot plot;
+  {
+    auto s = ctx.report.stage("plot");
+    plot = synth::make_plot(spec, ctx.progress);
+  }
+  {
+    auto s = ctx.report.stage("write");
+    synth::write_plot(a.output, plot);
+  }
+  std::size_t ground = 0;
+  for (auto id : plot.tree) ground += id == 0;
+  ctx.report.set("trees", plot.trees.size());
+  ctx.report.set("scan_rays", plot.rays);
+  ctx.report.set("scan_points", plot.cloud.size());
+  ctx.report.set("ground_points", ground);
+  if (!ctx.global.quiet) {
+    std::printf("synth: plot of %zu trees on %.1f x %.1f m (%s), %zu points (%zu ground) -> %s\n", plot.trees.size(), plot.size,
+                plot.size, a.scanner.c_str(), plot.cloud.size(), ground, a.output.c_str());
+  }
+}
 
 std::pair<int, int> parse_size(const std::string& option, const std::string& text, int max_side) {
   int w = 0, h = 0;
@@ -67,12 +109,22 @@ const bool registered = register_command(
       sub.add_flag("--leaves", a->leaves, "Summer foliage: in the mesh, occluding the scans, in mask and photo");
       sub.add_option("--photo-size", a->photo_size, "Mask and photo size WxH")->default_val("512x512");
       sub.add_option("--rays", a->rays, "Rays per scan view WxH")->default_val("320x320");
-      sub.add_option("--height", a->height, "Tree height in metres (default: drawn in 4..7 m per tree)")
+      sub.add_option("--height", a->height, "Tree height in metres (default: drawn in 4..7 m per tree; 8..14 m with --plot)")
           ->check(CLI::Range(0.5, 60.0));
       sub.add_option("--cycles", a->cycles, "Growth cycles at most (fewer: younger, smaller trees)")
           ->check(CLI::Range(1, 60))
           ->default_val(12);
       sub.add_flag("--no-ground", a->no_ground, "No ground square under the tree (scans see only the tree)");
+      sub.add_option("--plot", a->plot, "One plot of N trees scanned together: plot.ply with a per-point tree id, truth.csv")
+          ->check(CLI::Range(1, 10000));
+      sub.add_option("--plot-size", a->plot_size, "Plot side in metres (default 7 m x sqrt(N))")->check(CLI::Range(1.0, 10000.0));
+      sub.add_option("--scanner", a->scanner, "Plot scanner: tls (stations inside the plot) or als (airborne lines)")
+          ->check(CLI::IsMember({"tls", "als"}))
+          ->default_val("tls");
+      sub.add_option("--stations", a->stations, "TLS stations per side of the plot's grid (default: one per 12 m)")
+          ->check(CLI::Range(1, 20));
+      sub.add_option("--angular-step", a->angular_step, "TLS angular step in degrees")->check(CLI::Range(0.02, 5.0))->default_val(0.4);
+      sub.add_option("--density", a->density, "ALS pulses per square metre")->check(CLI::Range(0.5, 1000.0))->default_val(20.0);
       return [a](Context& ctx) {
         namespace fs = std::filesystem;
         synth::SensorSetup sensors;
@@ -84,6 +136,11 @@ const bool registered = register_command(
         const std::vector<std::string> species = split_species(a->species);
         for (const auto& s : species) (void)load_species(s);  // fail before any work on a bad name
         std::error_code ec;
+        if (a->plot > 0) {
+          if (fs::exists(a->output, ec) && !fs::is_directory(a->output, ec)) throw InputError(a->output, "exists and is not a folder");
+          run_plot(*a, species, ctx);
+          return;
+        }
         if (fs::exists(a->output, ec) && !fs::is_directory(a->output, ec)) {
           throw InputError(a->output, "exists and is not a folder");
         }

@@ -17,6 +17,7 @@ struct RayCaster::Impl {
   bool have_origin = false;
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // scene frame = world - origin (float precision near the tree)
   std::vector<Surface> surface_of;                   // by Embree geometry id
+  std::vector<std::uint32_t> tag_of;                 // by Embree geometry id
   std::size_t triangles = 0;
 
   void check(const char* what) const {
@@ -24,7 +25,7 @@ struct RayCaster::Impl {
     if (e != RTC_ERROR_NONE) throw InternalError("embree", std::string(what) + " failed (error " + std::to_string(e) + ")");
   }
 
-  void add(const std::vector<Eigen::Vector3d>& world, const std::vector<std::uint32_t>& idx, Surface s) {
+  void add(const std::vector<Eigen::Vector3d>& world, const std::vector<std::uint32_t>& idx, Surface s, std::uint32_t tag = 0) {
     if (idx.empty()) return;
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* v = static_cast<float*>(
@@ -45,6 +46,8 @@ struct RayCaster::Impl {
     check("attaching geometry");
     if (surface_of.size() <= id) surface_of.resize(id + 1, Surface::None);
     surface_of[id] = s;
+    if (tag_of.size() <= id) tag_of.resize(id + 1, 0);
+    tag_of[id] = tag;
     triangles += idx.size() / 3;
     committed = false;
   }
@@ -74,6 +77,7 @@ struct RayCaster::Impl {
     h.t = rh.ray.tfar;
     h.surface = surface_of[rh.hit.geomID];
     h.triangle = rh.hit.primID;
+    h.tag = tag_of[rh.hit.geomID];
     Eigen::Vector3d n(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
     const double len = n.norm();
     n = len > 0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d(-r.direction);
@@ -101,7 +105,7 @@ RayCaster::~RayCaster() {
   if (impl_->device) rtcReleaseDevice(impl_->device);
 }
 
-void RayCaster::add_meshes(const std::vector<Mesh>& meshes, bool include_leaves) {
+void RayCaster::add_meshes(const std::vector<Mesh>& meshes, bool include_leaves, std::uint32_t tag) {
   for (const Mesh& m : meshes) {
     if (!impl_->have_origin) {
       impl_->origin = m.origin;
@@ -120,7 +124,7 @@ void RayCaster::add_meshes(const std::vector<Mesh>& meshes, bool include_leaves)
         if (i >= world.size()) throw InputError(m.name.empty() ? "mesh" : m.name, "index " + std::to_string(i) + " out of range");
       }
       idx.resize(idx.size() / 3 * 3);
-      impl_->add(world, idx, leaves ? Surface::Leaves : Surface::Bark);
+      impl_->add(world, idx, leaves ? Surface::Leaves : Surface::Bark, tag);
     }
   }
 }
@@ -131,6 +135,15 @@ void RayCaster::add_ground(double z, double half_size, double cx, double cy) {
                                           {cx + half_size, cy + half_size, z},
                                           {cx - half_size, cy + half_size, z}};
   impl_->add(v, {0, 1, 2, 0, 2, 3}, Surface::Ground);
+}
+
+void RayCaster::add_triangles(const std::vector<Eigen::Vector3d>& world, const std::vector<std::uint32_t>& indices,
+                              Surface surface, std::uint32_t tag) {
+  for (std::uint32_t i : indices) {
+    if (i >= world.size()) throw InputError("triangles", "index " + std::to_string(i) + " out of range");
+  }
+  std::vector<std::uint32_t> idx(indices.begin(), indices.begin() + static_cast<std::ptrdiff_t>(indices.size() / 3 * 3));
+  impl_->add(world, idx, surface, tag);
 }
 
 void RayCaster::commit() {

@@ -26,6 +26,7 @@ struct CastHit {
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();     // unit geometric normal facing the ray
   Surface surface = Surface::None;
   std::uint32_t triangle = 0;                           // within its mesh group
+  std::uint32_t tag = 0;                                // the tag its geometry was added with
   bool hit() const noexcept { return surface != Surface::None; }
 };
 
@@ -38,9 +39,13 @@ class RayCaster {
 
   // Adds the triangles of `meshes`; submeshes whose material is "leaves" are Surface::Leaves
   // (skipped unless include_leaves), everything else Surface::Bark.
-  void add_meshes(const std::vector<Mesh>& meshes, bool include_leaves = true);
+  // Hits on them report `tag` (e.g. which tree of a plot was hit).
+  void add_meshes(const std::vector<Mesh>& meshes, bool include_leaves = true, std::uint32_t tag = 0);
   // A square of side 2 * half_size at height z (Z-up world) centred on (cx, cy).
   void add_ground(double z, double half_size, double cx = 0.0, double cy = 0.0);
+  // Any triangles (world coordinates, 3 indices each) of the given surface kind.
+  void add_triangles(const std::vector<Eigen::Vector3d>& world, const std::vector<std::uint32_t>& indices,
+                     Surface surface, std::uint32_t tag = 0);
   // Builds the BVH; call once after adding geometry and before casting.
   void commit();
 
