@@ -131,16 +131,25 @@ void write_preview(const std::string& path, const PointCloud& cloud, const Segme
     const double c[6][3] = {{v, t, p}, {q, v, p}, {p, v, t}, {p, q, v}, {t, p, v}, {v, p, q}};
     for (int k = 0; k < 3; ++k) rgb[k] = static_cast<std::uint8_t>(c[sector % 6][k]);
   };
+  // Each point is a square of about its spacing, so sparse (airborne) clouds read as areas.
+  std::size_t above = 0;
+  for (auto l : r.labels) above += l >= 0;
+  const double spacing = std::sqrt(w * h / static_cast<double>(std::max<std::size_t>(1, above)));
+  const int splat = std::clamp(static_cast<int>(0.5 * spacing * scale), 0, 8);
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const auto& p = cloud.positions()[i];
-    const int x = std::clamp(static_cast<int>((p.x() - b.min().x()) * scale), 0, W - 1);
-    const int y = std::clamp(static_cast<int>((b.max().y() - p.y()) * scale), 0, H - 1);
-    const std::size_t k = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
-    // Ground never hides a tree point.
+    const int cx = std::clamp(static_cast<int>((p.x() - b.min().x()) * scale), 0, W - 1);
+    const int cy = std::clamp(static_cast<int>((b.max().y() - p.y()) * scale), 0, H - 1);
+    // Ground never hides a tree point; higher points hide lower ones.
     const float z = r.labels[i] < 0 ? -1e29f : p.z();
-    if (z < top[k]) continue;
-    top[k] = z;
-    colour(r.labels[i], &px[3 * k]);
+    for (int y = std::max(0, cy - splat); y <= std::min(H - 1, cy + splat); ++y) {
+      for (int x = std::max(0, cx - splat); x <= std::min(W - 1, cx + splat); ++x) {
+        const std::size_t k = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
+        if (z < top[k]) continue;
+        top[k] = z;
+        colour(r.labels[i], &px[3 * k]);
+      }
+    }
   }
   const std::vector<std::uint8_t> bytes = png::encode(px.data(), W, H, 3);
   write_file_atomically(path, [&](std::ostream& out) { out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())); });

@@ -117,7 +117,7 @@ const bool registered = register_command(
       sub.add_flag("--no-ground", a->no_ground, "No ground square under the tree (scans see only the tree)");
       sub.add_option("--plot", a->plot, "One plot of N trees scanned together: plot.ply with a per-point tree id, truth.csv")
           ->check(CLI::Range(1, 10000));
-      sub.add_option("--plot-size", a->plot_size, "Plot side in metres (default 7 m x sqrt(N))")->check(CLI::Range(1.0, 10000.0));
+      sub.add_option("--plot-size", a->plot_size, "Plot side in metres (default: the crowns cover about a third of it)")->check(CLI::Range(1.0, 10000.0));
       sub.add_option("--scanner", a->scanner, "Plot scanner: tls (stations inside the plot) or als (airborne lines)")
           ->check(CLI::IsMember({"tls", "als"}))
           ->default_val("tls");

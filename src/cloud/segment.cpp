@@ -28,9 +28,10 @@ constexpr double kMinGroundShare = 0.1;
 constexpr double kCanopyPointsPerCell = 4.0;
 constexpr double kMinCanopyCell = 0.25, kMaxCanopyCell = 2.0;
 // Local-maximum window radius: 1 + 0.05 h m (crowns widen with height), at most 3 m; two tops
-// are one tree unless the canopy between them dips by more than kTopDip of the lower one.
+// are one tree unless the canopy between them dips by more than kTopDip of the lower one or
+// by kTopDipMax metres (tall trees with small crowns: a 1.5 m dip between them is two crowns).
 constexpr double kTopWindowBase = 1.0, kTopWindowSlope = 0.05, kTopWindowMax = 3.0;
-constexpr double kTopDip = 0.25;
+constexpr double kTopDip = 0.25, kTopDipMax = 1.5;
 constexpr double kMinCanopy = 0.5;  // m: lower canopy cells belong to no crown
 // Stems: a band cluster fills >= kStemFillSlices of kStemSlices height slices and has at least
 // kMinStemPoints points. Wide clusters (a stem with a branch) are retried on the lowest
@@ -44,7 +45,7 @@ constexpr int kCircleIterations = 200;
 constexpr std::size_t kMinCirclePoints = 8;
 constexpr double kMinCircleInlierShare = 0.5;
 // Auto mode is terrestrial when stems are seen for at least this share of the canopy tops.
-constexpr double kAutoStemShare = 0.5;
+constexpr double kAutoStemShare = 0.25;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -161,7 +162,7 @@ double xy_area(const Aabb3f& box) {
 
 // The ground surface (progressive morphological filter, header comment).
 Grid ground_surface(const std::vector<Eigen::Vector3f>& pts, const Aabb3f& box, const SegmentOptions& o,
-                    const std::string& source) {
+                    const std::string& source, double& share) {
   const double density = static_cast<double>(pts.size()) / xy_area(box);
   const double cell = std::clamp(std::sqrt(kGroundPointsPerCell / density), kMinGroundCell, kMaxGroundCell);
   Grid zmin = make_grid(box, cell, kNan);
@@ -189,6 +190,7 @@ Grid ground_surface(const std::vector<Eigen::Vector3f>& pts, const Aabb3f& box, 
   for (std::size_t i = 0; i < g.size(); ++i) {
     if (ground[i]) g.v[i] = zmin.v[i], ++kept;
   }
+  share = occupied ? static_cast<double>(kept) / static_cast<double>(occupied) : 0.0;
   if (kept < kMinGroundCells || static_cast<double>(kept) < kMinGroundShare * static_cast<double>(occupied)) {
     throw InputError(source, "no ground found (" + std::to_string(kept) + " of " + std::to_string(occupied) +
                                  " grid cells look like ground): segment needs a plot scan with its ground, Z up");
@@ -354,7 +356,7 @@ std::vector<std::uint32_t> merge_tops(const Grid& chm, const std::vector<std::si
         const Eigen::Vector2d p = pa + (pb - pa) * (static_cast<double>(s) / steps);
         low = std::min(low, static_cast<double>(chm.v[chm.at(chm.col(p.x()), chm.row(p.y()))]));
       }
-      if (low >= (1 - kTopDip) * lower) uf.unite(a, b);
+      if (lower - low <= std::min(kTopDip * lower, kTopDipMax)) uf.unite(a, b);
     }
   }
   std::vector<std::uint32_t> group(tops.size());
@@ -392,7 +394,7 @@ SegmentResult segment_plot(const PointCloud& cloud, const SegmentOptions& o, con
   // Ground.
   auto t0 = std::chrono::steady_clock::now();
   progress.begin("segment: ground");
-  const Grid ground = ground_surface(pts, box, o, source);
+  const Grid ground = ground_surface(pts, box, o, source, res.ground_cell_share);
   res.ground_cell = ground.cell;
   std::vector<std::uint32_t> above;  // non-ground point indices
   for (std::size_t i = 0; i < n; ++i) {

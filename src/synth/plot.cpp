@@ -27,7 +27,7 @@ namespace {
 // as in a real stand while every tree keeps its own space.
 constexpr double kCrownOverlap = 0.1;
 constexpr int kPlacementTries = 2000;  // random positions tried per tree before giving up
-constexpr double kDefaultSpacing = 7.0;  // m per sqrt(tree): the default plot side
+constexpr double kDefaultCover = 0.35;  // share of the default plot under crown discs
 constexpr double kReliefWavelength = 20.0;  // m
 constexpr double kGroundMesh = 0.5;         // m, ground triangle size
 constexpr double kGroundMargin = 6.0;       // m of ground beyond the plot
@@ -37,6 +37,7 @@ constexpr double kStationSpacing = 12.0;    // m between TLS stations (default g
 constexpr double kStationClearance = 0.8;   // m from any tree base
 constexpr double kMinElevationDeg = -50.0, kMaxElevationDeg = 85.0;  // TLS vertical field of view
 constexpr double kAlsLineSpacing = 60.0;    // m between flight lines
+constexpr double kAlsSwath = 1.3;           // strip width / line spacing (30 % overlap)
 constexpr double kAlsSigma = 0.03;          // m, ALS range noise
 
 std::uint64_t mix(std::uint64_t x) {
@@ -73,8 +74,7 @@ SynthPlot make_plot(const PlotSpec& spec, Progress& progress) {
   SynthPlot plot;
   plot.spec = spec;
   const auto n = static_cast<std::size_t>(spec.trees);
-  const double size = spec.size > 0 ? spec.size : kDefaultSpacing * std::sqrt(static_cast<double>(spec.trees));
-  plot.size = size;
+  double size = spec.size;
   Rng rng(mix(spec.seed ^ 0x91075eedull));
 
   // Trees grown in parallel (each from its own seed).
@@ -105,6 +105,19 @@ SynthPlot make_plot(const PlotSpec& spec, Progress& progress) {
   terrain.phase_x = rng.uniform(0, 2 * M_PI);
   terrain.phase_y = rng.uniform(0, 2 * M_PI);
 
+  // Default side: the crowns' discs (radius (1 - overlap) x reach) cover kDefaultCover of the plot
+  // (random sequential packing jams near 0.55, so placement succeeds quickly).
+  if (!(size > 0)) {
+    double discs = 0;
+    for (const SynthTree& g : grown) {
+      double reach = 0;
+      const Mesh m = g.meshes().front();
+      for (const auto& p : m.positions) reach = std::max(reach, std::hypot(static_cast<double>(p.x()), static_cast<double>(p.y())));
+      discs += M_PI * std::pow((1 - kCrownOverlap) * reach, 2);
+    }
+    size = std::sqrt(discs / kDefaultCover);
+  }
+  plot.size = size;
   std::vector<Mesh> meshes(n);
   for (std::size_t i = 0; i < n; ++i) {
     PlotTree t;
@@ -223,13 +236,18 @@ SynthPlot make_plot(const PlotSpec& spec, Progress& progress) {
     for (int j = 0; j < cells; ++j) {
       for (int i = 0; i < cells; ++i) {
         const double x = lo + (i + jitter.uniform()) * cell, y = lo + (j + jitter.uniform()) * cell;
-        // The nearest flight line (along +Y) is overhead at x_line: the pulse leaves it across track.
-        const double x_line = (std::floor(x / kAlsLineSpacing) + 0.5) * kAlsLineSpacing;
-        CastRay ray;
-        ray.origin = Eigen::Vector3d(x_line, y, z0);
-        ray.direction = Eigen::Vector3d(x - x_line, 0, -spec.als_altitude).normalized();
-        ray.t_max = 2 * spec.als_altitude + 1000;
-        rays.push_back(ray);
+        // Flight lines along +Y at x_line; each covers kAlsSwath x the line spacing, so
+        // neighbouring strips overlap (as flown) and no wedge above a strip's edge goes unseen.
+        const double nearest = std::floor(x / kAlsLineSpacing);
+        for (double k = nearest - 1; k <= nearest + 1; k += 1) {
+          const double x_line = (k + 0.5) * kAlsLineSpacing;
+          if (std::abs(x - x_line) > 0.5 * kAlsSwath * kAlsLineSpacing) continue;
+          CastRay ray;
+          ray.origin = Eigen::Vector3d(x_line, y, z0);
+          ray.direction = Eigen::Vector3d(x - x_line, 0, -spec.als_altitude).normalized();
+          ray.t_max = 2 * spec.als_altitude + 1000;
+          rays.push_back(ray);
+        }
       }
     }
   }

@@ -13,7 +13,7 @@
 //            to the stem's points 1.2-1.4 m up.
 //   tops     (airborne) local maxima of a canopy height model (max height per cell, holes
 //            closed, smoothed) in a window growing with height; two tops are one tree unless
-//            the canopy between them dips by more than a quarter of the lower one.
+//            the canopy between them dips by more than a quarter of the lower one, or 1.5 m.
 //   assign   terrestrial: shortest paths from the stems through a k-nearest-neighbour graph of
 //            the points (multi-source Dijkstra; Tao et al. 2015, "Segmenting tree crowns from
 //            terrestrial and mobile LiDAR data by exploring ecological theories", ISPRS J. 110),
@@ -76,6 +76,7 @@ struct SegmentResult {
   std::vector<SegmentedTree> trees;
   std::size_t ground_points = 0, unassigned_points = 0;
   double ground_cell = 0.0;             // m, the grid used
+  double ground_cell_share = 0.0;       // occupied grid cells that passed the ground filter
   std::size_t stems_found = 0, tops_found = 0;
   std::vector<std::pair<std::string, double>> stage_seconds;  // ground, stems/tops, assign
 };

@@ -5,7 +5,8 @@
 // its axis, standing on a gently sloping, undulating ground; one scan of the whole plot:
 //   tls  panoramic stations on a grid inside the plot (1.5 m above the ground), angular step
 //        `angular_step_deg`, tls_noise() (2 mm range noise, dropouts at grazing angles);
-//   als  a line scanner at `als_altitude` m flying along +Y in parallel lines, first returns
+//   als  a line scanner at `als_altitude` m flying along +Y in parallel lines 60 m apart (strips
+//        overlapping by 30 %), first returns
 //        on a jittered grid of `als_density` pulses per m^2, 3 cm range noise.
 // Every point carries the id of the tree its ray hit (0 = ground). Frame: metres, Z up, the
 // plot's corner at the origin. Same spec = same bytes (seeded draws per tree and per ray).
@@ -22,7 +23,7 @@ enum class PlotScanner : std::uint8_t { Tls, Als };
 
 struct PlotSpec {
   int trees = 20;
-  double size = 0.0;             // m, side of the square plot; <= 0: 7 m x sqrt(trees)
+  double size = 0.0;             // m, side of the square plot; <= 0: crown discs cover 35 % of it
   std::uint64_t seed = 1;
   std::vector<std::string> species = {"oak"};  // cycled over the trees
   double height_min = 8.0, height_max = 14.0;  // m, tree heights drawn in this range
