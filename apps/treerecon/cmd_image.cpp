@@ -49,7 +49,15 @@ const bool registered = register_command(
         ctx.report.set("input/mode", mr.mode);
         ctx.report.set("volume/primitives", v.primitives().size());
         ctx.report.set("volume/silhouette_complete", v.silhouette_complete);
-        grow_and_write(v, mr.mask, *input, *a, ctx);
+        // A drawn mask with several trees on the same ground: grow each (a photo's segmentation
+        // has already picked one tree; --pick chooses another).
+        std::vector<Mask> others;
+        if (!mr.from_photo && a->tree == "silhouette") others = other_trees_in_mask(mr.raw, mr.mask);
+        if (!others.empty())
+          ctx.progress.warn(*input + ": the mask shows " + std::to_string(1 + others.size()) +
+                            " trees standing on the same ground: grew each from its own silhouette (the volume is "
+                            "the largest's)");
+        grow_and_write(v, mr.mask, *input, *a, ctx, others);
       };
     });
 

@@ -1,5 +1,6 @@
 #include "grow_common.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "treerecon/core/error.h"
@@ -60,7 +61,61 @@ ViewBox mask_view_box(const Volume& v, const Mask& mask) {
   return box;
 }
 
+// Other trees of a drawn mask (other_trees_in_mask): share of the drawing, ground tolerance
+// (part of the kept tree's height) and the smallest height grown (issue #16: trees >= 40 px).
+constexpr double kOtherTreeMinArea = 0.01;
+constexpr double kOtherTreeGround = 0.02;
+constexpr int kOtherTreeMinRows = 40;
+
 }  // namespace
+
+std::vector<Mask> other_trees_in_mask(const Mask& raw, const Mask& kept) {
+  std::vector<Mask> out;
+  if (raw.empty() || raw.width != kept.width || raw.height != kept.height) return out;
+  int ktop = kept.height, kbottom = -1;
+  for (int y = 0; y < kept.height; ++y)
+    for (int x = 0; x < kept.width; ++x)
+      if (kept.at(x, y)) ktop = std::min(ktop, y), kbottom = std::max(kbottom, y);
+  if (kbottom < 0) return out;
+  const double tol = std::max(2.0, kOtherTreeGround * (kbottom - ktop + 1));
+  const std::size_t total = raw.count();
+  const int w = raw.width, h = raw.height;
+  std::vector<int> label(raw.pixels.size(), -1);
+  struct Piece {
+    std::vector<std::size_t> px;
+    int top, bottom;
+  };
+  std::vector<Piece> pieces;
+  for (std::size_t s = 0; s < raw.pixels.size(); ++s) {
+    if (!raw.pixels[s] || label[s] >= 0) continue;
+    Piece pc{{s}, h, -1};
+    bool touches_kept = false;
+    label[s] = 0;
+    for (std::size_t k = 0; k < pc.px.size(); ++k) {  // 8-connected flood fill
+      const std::size_t i = pc.px[k];
+      const int x = static_cast<int>(i % static_cast<std::size_t>(w)), y = static_cast<int>(i / static_cast<std::size_t>(w));
+      pc.top = std::min(pc.top, y), pc.bottom = std::max(pc.bottom, y);
+      touches_kept = touches_kept || kept.pixels[i] != 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = x + dx, ny = y + dy;
+          if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const std::size_t j = static_cast<std::size_t>(ny) * static_cast<std::size_t>(w) + static_cast<std::size_t>(nx);
+          if (raw.pixels[j] && label[j] < 0) label[j] = 0, pc.px.push_back(j);
+        }
+    }
+    if (touches_kept || static_cast<double>(pc.px.size()) < kOtherTreeMinArea * static_cast<double>(total)) continue;
+    if (pc.bottom < kbottom - tol || pc.bottom - pc.top + 1 < kOtherTreeMinRows) continue;
+    pieces.push_back(std::move(pc));
+  }
+  std::stable_sort(pieces.begin(), pieces.end(), [](const Piece& a, const Piece& b) { return a.px.size() > b.px.size(); });
+  for (const Piece& pc : pieces) {
+    Mask m(w, h);
+    for (std::size_t i : pc.px) m.pixels[i] = 255;
+    out.push_back(std::move(m));
+  }
+  return out;
+}
 
 void add_grow_options(CLI::App& sub, GrowArgs& a) {
   sub.add_option("-o,--output", a.output, "Tree mesh (.glb or .obj; .ply without --lod)")->required();
@@ -93,7 +148,7 @@ void check_grow_outputs(const GrowArgs& a) {
 }
 
 void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const std::string& source,
-                    const GrowArgs& a, Context& ctx) {
+                    const GrowArgs& a, Context& ctx, const std::vector<Mask>& other_trees) {
   GrowthParameters params;
   {
     auto s = ctx.report.stage("parameters");
@@ -110,6 +165,7 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
   fo.size_scale = a.leaf_size;
 
   GrownTree tree;
+  std::vector<SilhouetteTree> others;  // further trees of the mask, same frame
   {
     auto s = ctx.report.stage("growth");
     ctx.progress.begin("grow: " + a.species + ", " + a.season + ", seed " + std::to_string(a.seed));
@@ -136,6 +192,13 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
         tree.leaf_cards = st.leaf_cards;
         tree.stats.internodes = static_cast<int>(tree.skeleton.size()) - 1;
         tree.fill = crown_fill(gv, tree.skeleton, tree.foliage);
+        for (std::size_t k = 0; k < other_trees.size(); ++k) {
+          SilhouetteRaster r{other_trees[k].width, other_trees[k].height, &other_trees[k].pixels};
+          SilhouetteTreeOptions ok = so;
+          ok.seed = a.seed + 0x9e3779b97f4a7c15ULL * (k + 1);  // another individual beside the first
+          others.push_back(grow_silhouette_tree(r, frame, params, fo, ok, source));
+        }
+        ctx.report.set("silhouette/trees", 1 + others.size());
       } else {
         tree = grow_tree(gv, params, fo, season, a.seed, ctx.progress);
       }
@@ -163,6 +226,10 @@ void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const
       ctx.report.set("lod/" + std::to_string(i) + "/bark_triangles", bark[i].triangle_count());
       Mesh m = std::move(bark[i]);
       if (tree.foliage.triangle_count() > 0) m.append(i == 0 ? tree.foliage : thin_foliage(tree.foliage, thin[i]));
+      for (const SilhouetteTree& o : others) {
+        m.append(a.lod ? mesh_skeleton_lods(o.skeleton, to, "tree").meshes.at(i) : mesh_skeleton(o.skeleton, to));
+        if (o.foliage.triangle_count() > 0) m.append(i == 0 ? o.foliage : thin_foliage(o.foliage, thin[i]));
+      }
       ctx.report.set("lod/" + std::to_string(i) + "/name", m.name);
       ctx.report.set("lod/" + std::to_string(i) + "/triangles", m.triangle_count());
       meshes.push_back(std::move(m));

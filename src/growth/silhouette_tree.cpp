@@ -50,6 +50,12 @@ constexpr double kMinStepPx = 2.0, kMaxStepPx = 10.0;
 // average half pixel between that centre and the edge (even and odd widths).
 constexpr double kEdgeOffsetPx = 0.25;
 constexpr double kMinRadiusPx = 0.3;
+// Sub-pixel centring of wood nodes (see there): probe step along the normal, the most a node
+// moves, and how much wider than the inscribed diameter a cross-section may be.
+constexpr double kCentreProbePx = 0.25;
+constexpr double kCentreMaxShiftPx = 1.0;
+constexpr double kCentreWidthSlackPx = 1.5;
+constexpr double kCentreWidthMaxPx = 6.0;
 // Pieces of the medial axis not connected to the root (drawn blobs beside the stem) smaller than
 // this many pixels are dropped.
 constexpr int kMinPiecePx = 4;
@@ -660,6 +666,54 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       const double slope = (kids_n > 1 && !first) ? rng.uniform(-kMaxDepthSlope, kMaxDepthSlope) : it.slope;
       stack.push_back({ci, here, here == it.node ? it.acc + d : d, slope});
       first = false;
+    }
+  }
+
+  // Sub-pixel centring of the wood: the medial axis of a line an even number of pixels wide runs
+  // on one of its two middle pixels (half a pixel off), and din - kEdgeOffsetPx is the half width
+  // only on average. Each wood chain node moves to the middle of the silhouette's cross-section
+  // perpendicular to its chain and takes half that width as its medial radius.
+  {
+    std::vector<Eigen::Vector3d> pos(sk.size());
+    for (std::size_t id = 0; id < sk.size(); ++id) pos[id] = sk.node(static_cast<int>(id)).position;
+    for (std::size_t id = 0; id < sk.size(); ++id) {
+      const auto& nd = sk.node(static_cast<int>(id));
+      const int self = static_cast<int>(id);
+      if (nd.parent < 0 || self == trace_anchor || nd.parent == root_node || is_crown[id] || nd.children.size() != 1) continue;
+      const Eigen::Vector3d t3 = pos[static_cast<std::size_t>(nd.children.front())] - pos[static_cast<std::size_t>(nd.parent)];
+      Eigen::Vector2d t(t3.x(), t3.y());
+      if (t.norm() < 1e-12) continue;
+      t.normalize();
+      const Eigen::Vector2d nrm(-t.y(), t.x());  // metres, y up
+      const double cx = crop_x(pos[id].x()), cy = crop_y(pos[id].y());
+      if (sd_px(cx, cy) >= 0) continue;
+      const double reach = din_node[id] + kCentreWidthSlackPx + 1.0;
+      // Distance (px) along +/- the normal to the silhouette's edge (sd_px = 0), or -1.
+      const auto edge = [&](double sign) {
+        const double ux = sign * nrm.x(), uy = -sign * nrm.y();  // crop y runs down
+        double lo = 0;
+        for (double s = kCentreProbePx; s <= reach; s += kCentreProbePx) {
+          if (sd_px(cx + s * ux, cy + s * uy) >= 0) {
+            double hi = s;
+            for (int k = 0; k < 8; ++k) {
+              const double mid = 0.5 * (lo + hi);
+              (sd_px(cx + mid * ux, cy + mid * uy) >= 0 ? hi : lo) = mid;
+            }
+            return 0.5 * (lo + hi);
+          }
+          lo = s;
+        }
+        return -1.0;
+      };
+      const double sp = edge(1.0), sm = edge(-1.0);
+      if (sp < 0 || sm < 0) continue;
+      const double width = sp + sm, shift = 0.5 * (sp - sm);
+      // A cross-section much wider than the inscribed disk crosses a junction or a blob.
+      if (width > 2.0 * din_node[id] + kCentreWidthSlackPx || std::abs(shift) > kCentreMaxShiftPx) continue;
+      sk.node(self).position += Eigen::Vector3d(nrm.x(), nrm.y(), 0.0) * (shift * scale);
+      // Thin lines take the measured width (din is off by up to half a pixel there); thicker wood
+      // keeps the inscribed radius, which is steadier along the limb.
+      if (width <= kCentreWidthMaxPx) din_node[id] = 0.5 * width + kEdgeOffsetPx;
     }
   }
 

@@ -173,6 +173,35 @@ TEST(SilhouetteTree, LeaflessYHasTubesWhereTheLinesAre) {
   EXPECT_GT(front_iou(d, g), 0.8);
 }
 
+TEST(SilhouetteTree, EvenWidthLinesAreCentredToTheSubPixel) {
+  // A leafless T drawn with lines exactly 2 px wide: the medial axis runs on one of the two middle
+  // pixels, so uncorrected the tubes are half a pixel off and 1.5 px wide. Trunk: columns
+  // 150-151 (centre x = 151.0, pixel edges at integers); limb: rows 120-121 (centre y = 121.0), x 60-240.
+  Drawing d(300, 420);
+  for (int y = 122; y < 420; ++y)
+    for (int x = 150; x < 152; ++x) d.px[static_cast<std::size_t>(y * d.w + x)] = 255;
+  for (int y = 120; y < 122; ++y)
+    for (int x = 60; x < 240; ++x) d.px[static_cast<std::size_t>(y * d.w + x)] = 255;
+  const Grown g = grow(d, Season::Winter);
+  int trunk = 0, limb = 0;
+  for (const auto& nd : g.tree.skeleton.nodes()) {
+    const Eigen::Vector2d p = to_px(g, nd.position);
+    const double r_px = nd.radius / g.frame.scale_m_per_px;
+    if (p.y() > 160 && p.y() < 380) {  // trunk, away from the foot and the junction
+      EXPECT_NEAR(p.x(), 151.0, 0.2) << p.transpose();
+      EXPECT_NEAR(r_px, 1.0, 0.2) << p.transpose();
+      ++trunk;
+    } else if (std::abs(p.x() - 151.0) > 20 && p.x() > 70 && p.x() < 230) {  // limb
+      EXPECT_NEAR(p.y(), 121.0, 0.2) << p.transpose();
+      EXPECT_NEAR(r_px, 1.0, 0.2) << p.transpose();
+      ++limb;
+    }
+  }
+  EXPECT_GT(trunk, 10);
+  EXPECT_GT(limb, 10);
+  EXPECT_GT(front_iou(d, g), 0.85);
+}
+
 TEST(SilhouetteTree, SmallTreeInALargeFrame) {
   Drawing d(1920, 1080);
   d.capsule(1700, 1000, 1700, 975, 2.5);
