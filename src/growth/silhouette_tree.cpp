@@ -487,6 +487,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     first_kid[p] = static_cast<int>(i);
   }
   double trunk_r_px = 0;
+  std::vector<std::size_t> trunk_band_px;  // the main axis's pixels in the trunk band
   {
     std::vector<double> band;
     std::size_t cur = start;
@@ -496,7 +497,10 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     while (true) {
       const int x = static_cast<int>(cur % g.w), y = static_cast<int>(cur / g.w);
       const double h = y0 - (y + 0.5);
-      if (h >= kTrunkBandLo * hpx && h <= kTrunkBandHi * hpx) band.push_back(din_at(x, y) - kEdgeOffsetPx);
+      if (h >= kTrunkBandLo * hpx && h <= kTrunkBandHi * hpx) {
+        band.push_back(din_at(x, y) - kEdgeOffsetPx);
+        trunk_band_px.push_back(cur);
+      }
       if (h <= kLeanBand * hpx) lean_dx = x - sx, lean_dy = h;
       if (h > std::max(kTrunkBandHi, kLeanBand) * hpx) break;
       int best = -1;
@@ -675,6 +679,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
   // perpendicular to its chain and takes half that width as its medial radius.
   {
     std::vector<Eigen::Vector3d> pos(sk.size());
+    std::vector<std::uint8_t> centred(sk.size(), 0);
     for (std::size_t id = 0; id < sk.size(); ++id) pos[id] = sk.node(static_cast<int>(id)).position;
     for (std::size_t id = 0; id < sk.size(); ++id) {
       const auto& nd = sk.node(static_cast<int>(id));
@@ -713,7 +718,32 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       sk.node(self).position += Eigen::Vector3d(nrm.x(), nrm.y(), 0.0) * (shift * scale);
       // Thin lines take the measured width (din is off by up to half a pixel there); thicker wood
       // keeps the inscribed radius, which is steadier along the limb.
-      if (width <= kCentreWidthMaxPx) din_node[id] = 0.5 * width + kEdgeOffsetPx;
+      if (width <= kCentreWidthMaxPx) {
+        din_node[id] = 0.5 * width + kEdgeOffsetPx;
+        centred[id] = 1;
+      }
+    }
+    // Junctions and tips have no cross-section: on a centred thin line they keep the width
+    // measured just below them, so the limbs above are not capped at the coarser inscribed
+    // radius (a node is never thicker than its parent; parents precede children).
+    for (std::size_t id = 0; id < sk.size(); ++id) {
+      const auto& nd = sk.node(static_cast<int>(id));
+      if (nd.parent < 0 || centred[id] || is_crown[id] || nd.children.size() == 1) continue;
+      const std::size_t pu = static_cast<std::size_t>(nd.parent);
+      if (!centred[pu]) continue;
+      din_node[id] = std::max(din_node[id], din_node[pu]);
+      centred[id] = 1;
+    }
+    // A thin trunk takes its width from the same cross-sections (the nodes on the trunk band).
+    std::vector<double> band;
+    for (std::size_t i : trunk_band_px) {
+      const int id = node_of[i];
+      if (id >= 0 && centred[static_cast<std::size_t>(id)])
+        band.push_back(din_node[static_cast<std::size_t>(id)] - kEdgeOffsetPx);
+    }
+    if (!crown_only && !band.empty()) {
+      trunk_r_px = std::max(kMinRadiusPx, median(band));
+      out.wood.trunk_width_px = 2 * trunk_r_px;
     }
   }
 

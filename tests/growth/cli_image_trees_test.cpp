@@ -34,10 +34,10 @@ std::pair<double, double> obj_x_range(const fs::path& p) {
 
 TEST(CliImageTrees, TwoTreesOnOneGroundAreBothGrown) {
   const auto dir = test::temp_dir();
-  // 400 px tall big tree at x 120 (crown radius 70), a 250 px tall one at x 330 (crown 50).
+  // A 370 px tall tree at x 120 (crown radius 70), a 230 px tall one at x 330 (crown 50).
   cv::Mat m(440, 440, CV_8U, cv::Scalar(0));
-  cv::rectangle(m, cv::Rect(112, 200, 16, 230), cv::Scalar(255), -1);
-  cv::circle(m, cv::Point(120, 100), 70, cv::Scalar(255), -1);
+  cv::rectangle(m, cv::Rect(112, 180, 16, 250), cv::Scalar(255), -1);
+  cv::circle(m, cv::Point(120, 130), 70, cv::Scalar(255), -1);
   cv::rectangle(m, cv::Rect(325, 300, 10, 130), cv::Scalar(255), -1);
   cv::circle(m, cv::Point(330, 250), 50, cv::Scalar(255), -1);
   const std::string mask = (dir / "two.png").string();
@@ -49,9 +49,9 @@ TEST(CliImageTrees, TwoTreesOnOneGroundAreBothGrown) {
   std::ifstream in(dir / "r.json");
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["metrics"]["silhouette"]["trees"].get<int>(), 2);
-  // Height 10 m over 400 rows (30..429): 0.025 m/px. The mesh spans both crowns, x 50..380 px.
+  // Height 10 m over 370 rows (60..429). The mesh spans both crowns, x 50..380 px.
   const auto [lo, hi] = obj_x_range(dir / "t.obj");
-  EXPECT_NEAR((hi - lo) / 0.025, 330.0, 12.0);
+  EXPECT_NEAR((hi - lo) / (10.0 / 370.0), 330.0, 12.0);
 }
 
 TEST(CliImageTrees, OneTreeWithASpeckStaysOneTree) {
