@@ -50,6 +50,12 @@ constexpr double kMinStepPx = 2.0, kMaxStepPx = 10.0;
 // average half pixel between that centre and the edge (even and odd widths).
 constexpr double kEdgeOffsetPx = 0.25;
 constexpr double kMinRadiusPx = 0.3;
+// Sub-pixel centring of wood nodes (see there): probe step along the normal, the most a node
+// moves, and how much wider than the inscribed diameter a cross-section may be.
+constexpr double kCentreProbePx = 0.25;
+constexpr double kCentreMaxShiftPx = 1.0;
+constexpr double kCentreWidthSlackPx = 1.5;
+constexpr double kCentreWidthMaxPx = 6.0;
 // Pieces of the medial axis not connected to the root (drawn blobs beside the stem) smaller than
 // this many pixels are dropped.
 constexpr int kMinPiecePx = 4;
@@ -481,6 +487,7 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     first_kid[p] = static_cast<int>(i);
   }
   double trunk_r_px = 0;
+  std::vector<std::size_t> trunk_band_px;  // the main axis's pixels in the trunk band
   {
     std::vector<double> band;
     std::size_t cur = start;
@@ -490,7 +497,10 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
     while (true) {
       const int x = static_cast<int>(cur % g.w), y = static_cast<int>(cur / g.w);
       const double h = y0 - (y + 0.5);
-      if (h >= kTrunkBandLo * hpx && h <= kTrunkBandHi * hpx) band.push_back(din_at(x, y) - kEdgeOffsetPx);
+      if (h >= kTrunkBandLo * hpx && h <= kTrunkBandHi * hpx) {
+        band.push_back(din_at(x, y) - kEdgeOffsetPx);
+        trunk_band_px.push_back(cur);
+      }
       if (h <= kLeanBand * hpx) lean_dx = x - sx, lean_dy = h;
       if (h > std::max(kTrunkBandHi, kLeanBand) * hpx) break;
       int best = -1;
@@ -660,6 +670,80 @@ SilhouetteTree grow_silhouette_tree(const SilhouetteRaster& mask, const Silhouet
       const double slope = (kids_n > 1 && !first) ? rng.uniform(-kMaxDepthSlope, kMaxDepthSlope) : it.slope;
       stack.push_back({ci, here, here == it.node ? it.acc + d : d, slope});
       first = false;
+    }
+  }
+
+  // Sub-pixel centring of the wood: the medial axis of a line an even number of pixels wide runs
+  // on one of its two middle pixels (half a pixel off), and din - kEdgeOffsetPx is the half width
+  // only on average. Each wood chain node moves to the middle of the silhouette's cross-section
+  // perpendicular to its chain and takes half that width as its medial radius.
+  {
+    std::vector<Eigen::Vector3d> pos(sk.size());
+    std::vector<std::uint8_t> centred(sk.size(), 0);
+    for (std::size_t id = 0; id < sk.size(); ++id) pos[id] = sk.node(static_cast<int>(id)).position;
+    for (std::size_t id = 0; id < sk.size(); ++id) {
+      const auto& nd = sk.node(static_cast<int>(id));
+      const int self = static_cast<int>(id);
+      if (nd.parent < 0 || self == trace_anchor || nd.parent == root_node || is_crown[id] || nd.children.size() != 1) continue;
+      const Eigen::Vector3d t3 = pos[static_cast<std::size_t>(nd.children.front())] - pos[static_cast<std::size_t>(nd.parent)];
+      Eigen::Vector2d t(t3.x(), t3.y());
+      if (t.norm() < 1e-12) continue;
+      t.normalize();
+      const Eigen::Vector2d nrm(-t.y(), t.x());  // metres, y up
+      const double cx = crop_x(pos[id].x()), cy = crop_y(pos[id].y());
+      if (sd_px(cx, cy) >= 0) continue;
+      const double reach = din_node[id] + kCentreWidthSlackPx + 1.0;
+      // Distance (px) along +/- the normal to the silhouette's edge (sd_px = 0), or -1.
+      const auto edge = [&](double sign) {
+        const double ux = sign * nrm.x(), uy = -sign * nrm.y();  // crop y runs down
+        double lo = 0;
+        for (double s = kCentreProbePx; s <= reach; s += kCentreProbePx) {
+          if (sd_px(cx + s * ux, cy + s * uy) >= 0) {
+            double hi = s;
+            for (int k = 0; k < 8; ++k) {
+              const double mid = 0.5 * (lo + hi);
+              (sd_px(cx + mid * ux, cy + mid * uy) >= 0 ? hi : lo) = mid;
+            }
+            return 0.5 * (lo + hi);
+          }
+          lo = s;
+        }
+        return -1.0;
+      };
+      const double sp = edge(1.0), sm = edge(-1.0);
+      if (sp < 0 || sm < 0) continue;
+      const double width = sp + sm, shift = 0.5 * (sp - sm);
+      // A cross-section much wider than the inscribed disk crosses a junction or a blob.
+      if (width > 2.0 * din_node[id] + kCentreWidthSlackPx || std::abs(shift) > kCentreMaxShiftPx) continue;
+      sk.node(self).position += Eigen::Vector3d(nrm.x(), nrm.y(), 0.0) * (shift * scale);
+      // Thin lines take the measured width (din is off by up to half a pixel there); thicker wood
+      // keeps the inscribed radius, which is steadier along the limb.
+      if (width <= kCentreWidthMaxPx) {
+        din_node[id] = 0.5 * width + kEdgeOffsetPx;
+        centred[id] = 1;
+      }
+    }
+    // Junctions and tips have no cross-section: on a centred thin line they keep the width
+    // measured just below them, so the limbs above are not capped at the coarser inscribed
+    // radius (a node is never thicker than its parent; parents precede children).
+    for (std::size_t id = 0; id < sk.size(); ++id) {
+      const auto& nd = sk.node(static_cast<int>(id));
+      if (nd.parent < 0 || centred[id] || is_crown[id] || nd.children.size() == 1) continue;
+      const std::size_t pu = static_cast<std::size_t>(nd.parent);
+      if (!centred[pu]) continue;
+      din_node[id] = std::max(din_node[id], din_node[pu]);
+      centred[id] = 1;
+    }
+    // A thin trunk takes its width from the same cross-sections (the nodes on the trunk band).
+    std::vector<double> band;
+    for (std::size_t i : trunk_band_px) {
+      const int id = node_of[i];
+      if (id >= 0 && centred[static_cast<std::size_t>(id)])
+        band.push_back(din_node[static_cast<std::size_t>(id)] - kEdgeOffsetPx);
+    }
+    if (!crown_only && !band.empty()) {
+      trunk_r_px = std::max(kMinRadiusPx, median(band));
+      out.wood.trunk_width_px = 2 * trunk_r_px;
     }
   }
 
