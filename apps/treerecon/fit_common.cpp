@@ -14,6 +14,7 @@
 #include "treerecon/io/point_cloud_io.h"
 #include "treerecon/io/qsm_io.h"
 #include "treerecon/io/skeleton_io.h"
+#include "treerecon/mesh/tube_mesher.h"
 #include "treerecon/skeleton/compare.h"
 
 namespace treerecon::cli {
@@ -82,6 +83,8 @@ std::optional<double> units_factor(const FitArgs& a) {
 }
 
 PointCloud read_cloud_in_metres(const std::string& path, const FitArgs& a, Context& ctx) {
+  // The mesh's bark texture does not depend on the input: made on another thread meanwhile.
+  prefetch_bark_texture();
   auto s = ctx.report.stage("read");
   ReadStats stats;
   PointCloud cloud = read_point_cloud(path, ReadOptions{.drop_non_finite = true}, &stats);

@@ -133,6 +133,7 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
     if (std::abs(rho - r) > thr) continue;
     sum += std::abs(rho - r);
     f.inlier_distances.push_back(static_cast<float>(rho));
+    f.inlier_indices.push_back(static_cast<std::uint32_t>(i));
     const double a = std::atan2(d.y(), d.x()) + std::numbers::pi;
     const int s = std::clamp(static_cast<int>(a / (2 * std::numbers::pi) * kSectors), 0, kSectors - 1);
     sectors |= 1u << s;

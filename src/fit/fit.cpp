@@ -60,7 +60,11 @@ std::vector<NodeFrame> node_frames(const Skeleton& s, const std::vector<Branch>&
 
 struct SliceWork {
   FitSlice slice;
-  std::vector<float> rho;  // inlier distances from the fitted centre
+  // The circle's inliers (projected onto the cutting plane, local coordinates) and the plane's
+  // normal: the slice's points that both residuals are measured on (the direct circle's centre
+  // and radius, the swept cylinder's axis and radius).
+  std::vector<Eigen::Vector3d> inliers;
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
 };
 
 // Points of the slab around the plane (c, t) within distance d of c, in plane coordinates.
@@ -102,6 +106,7 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
     d = std::max(3.0 * std::sqrt(static_cast<double>(sq[k - 1])), 5.0 * spacing);
   }
   gather(tree, c, f, d, h, scratch, plane);
+  Eigen::Vector3d plane_origin = c;  // the point plane coordinates are relative to
   w.slice.points = plane.size();
   co.max_radius = d;
   co.max_center_offset = 0.75 * d;
@@ -116,14 +121,17 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
     // of neighbouring branches drop out.
     const double thr = std::max(co.inlier_distance, co.inlier_ratio * fit->radius);
     const double d2 = std::min(d, 1.5 * fit->radius + 2.0 * thr);
-    gather(tree, centre, f, d2, h, scratch, plane);
+    std::vector<Eigen::Vector2d> plane2;
+    gather(tree, centre, f, d2, h, scratch, plane2);
     CircleFitOptions co2 = co;
     co2.max_radius = d2;
     co2.max_center_offset = 0.5 * fit->radius + thr;
-    std::optional<CircleFit> fit2 = fit_circle(plane, co2);
+    std::optional<CircleFit> fit2 = fit_circle(plane2, co2);
     if (fit2) {
+      plane_origin = centre;
       centre += fit2->center.x() * f.n + fit2->center.y() * b;
       fit = std::move(fit2);
+      plane = std::move(plane2);
       w.slice.points = plane.size();
     }
   }
@@ -141,7 +149,9 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   w.slice.coverage = fit->coverage;
   w.slice.inliers = fit->inliers;
   w.slice.center = centre;
-  w.rho = std::move(fit->inlier_distances);
+  w.axis = f.t;
+  w.inliers.reserve(fit->inlier_indices.size());
+  for (const std::uint32_t i : fit->inlier_indices) w.inliers.push_back(plane_origin + plane[i].x() * f.n + plane[i].y() * b);
   return w;
 }
 
@@ -561,13 +571,6 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         v[k] = v[last] + (s[k] - s[last]) / std::max(s[m - 1] - s[last], 1e-12) * (end_r - v[last]);
       }
     };
-    // The method's sweep, from node `from` on: a node thicker than its predecessor is clamped to
-    // it when within the tolerance, else set to child_ratio x the predecessor (the 0.85 rule).
-    auto clamp_from = [&](std::size_t from) {
-      for (std::size_t k = std::max<std::size_t>(from, 1); k < m; ++k) {
-        if (v[k] > v[k - 1]) v[k] = v[k] > (1.0 + o.consistency) * v[k - 1] ? o.child_ratio * v[k - 1] : v[k - 1];
-      }
-    };
     if (known.empty()) {
       // No sample: the pipe model from the parent (r^2 proportional to the carried length).
       double base = std::isfinite(parent_r) ? parent_r : 10.0 * o.tip_radius;
@@ -579,8 +582,13 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
         slice(k).added = true;
       }
     } else if (!measured) {
-      fill(known, smoothed(known), 0);
-      clamp_from(1);
+      // The same L1 antitone fit as a measured axis (at most the cap), not the method's running
+      // clamp: that clamp sets a sample thicker than its (already clamped) predecessor to 0.85 x
+      // it, node after node, so one thin slice low on a stem took the rest of it down to
+      // micrometres (treels_spruce: 7 cm at the base, 10 um at 3 m; issue #15).
+      std::vector<double> fitted = antitone_l1(smoothed(known));
+      for (double& x : fitted) x = std::max(std::min(x, cap), tip);
+      fill(known, fitted, 0);
       if (lateral && v[0] > parent_r) {
         for (double& x : v) x = std::min(x, o.child_ratio * parent_r);  // at most 0.85 x the parent
       }
@@ -702,6 +710,11 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     for (std::size_t k : known) {
       slice(k).consistent = true;
       slice(k).verdict = SweepVerdict::Kept;
+      // A reliable circle is the scan's word on the radius: the fit corrects outliers, it does
+      // not replace a coherent measurement (issue #15: "the sweep exists to correct outliers").
+      // Within the coherence tolerance of the fitted radius and at most the cap it is kept as
+      // measured (radii may then grow by the bark's noise towards the tip).
+      if (reliable(k) && std::abs(y[k] - v[k]) <= o.consistency * v[k] && y[k] <= cap) v[k] = y[k];
     }
     std::vector<std::size_t> centred;  // nodes moved to their circle centre
     for (std::size_t k = 0; k < m; ++k) {
@@ -845,8 +858,8 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
         redo.push_back(id);
       }
     }
-    std::vector<std::vector<float>> first_rho(local.size());
-    for (std::size_t i : redo) first_rho[i] = work[i].rho;
+    std::vector<SliceWork> first(redo.size());
+    for (std::size_t q = 0; q < redo.size(); ++q) first[q] = work[redo[q]];
     auto run = [&](std::size_t lo, std::size_t hi) {
       for (std::size_t q = lo; q < hi; ++q) {
         const std::size_t i = redo[q];
@@ -860,7 +873,8 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     } else {
       run(0, redo.size());
     }
-    for (std::size_t i : redo) {
+    for (std::size_t q = 0; q < redo.size(); ++q) {
+      const std::size_t i = redo[q];
       // Keep the first circle when the normal cut finds none (too few points on the new plane).
       if (work[i].slice.sampled || !res.slices[i].sampled) {
         work[i].slice.axis_radius = res.slices[i].axis_radius;
@@ -869,20 +883,29 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
         work[i].slice.axis_outer = res.slices[i].axis_outer;
         res.slices[i] = work[i].slice;
       } else {
-        work[i].rho.swap(first_rho[i]);
+        work[i] = std::move(first[q]);
       }
     }
     res.resampled = redo.size();
     if (!redo.empty()) swept = sweep_radii(local, res.slices, o);
   }
   res.noise = scan_noise(local, res.slices, o);
-  // Swept residuals over the same inlier points.
+  // Swept residuals over the same points as the direct ones (the circle's inliers), against the
+  // final swept cylinder: |r_i - r_p| with r_i the point's distance to the swept axis (through the
+  // node's final position, along the cutting plane's normal) and r_p the swept radius. For a
+  // recentred node the axis passes through the circle's centre, so r_i is the direct rho_i; for
+  // a node whose circle was not kept, the direct circle's centre is no part of the model.
   for (std::size_t i = 0; i < res.slices.size(); ++i) {
     FitSlice& s = res.slices[i];
     if (!s.sampled) continue;
+    const Eigen::Vector3d& p = swept.node(static_cast<int>(i)).position;
+    const Eigen::Vector3d& t = work[i].axis;
     double sum = 0;
-    for (float rho : work[i].rho) sum += std::abs(rho - s.swept_radius);
-    s.swept_residual = work[i].rho.empty() ? kNaN : sum / static_cast<double>(work[i].rho.size());
+    for (const Eigen::Vector3d& q : work[i].inliers) {
+      const Eigen::Vector3d d = q - p;
+      sum += std::abs((d - d.dot(t) * t).norm() - s.swept_radius);
+    }
+    s.swept_residual = work[i].inliers.empty() ? kNaN : sum / static_cast<double>(work[i].inliers.size());
   }
   const auto t2 = std::chrono::steady_clock::now();
   // Back to world coordinates.

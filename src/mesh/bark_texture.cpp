@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <future>
+#include <mutex>
 #include <vector>
 
 #include "treerecon/core/png.h"
@@ -88,9 +90,28 @@ std::vector<std::uint8_t> make_png() {
 
 }  // namespace
 
+namespace {
+
+// The one texture of the process. Making it (noise + PNG encoding) costs ~30 ms of CPU, most of
+// `treerecon cloud`'s mesh stage on a small scan (bench/RESULTS.md, #15), so it can be started
+// on its own thread early (prefetch_bark_texture) and overlap the reconstruction. Same bytes.
+std::once_flag g_started;
+std::shared_future<std::vector<std::uint8_t>> g_png;
+
+const std::shared_future<std::vector<std::uint8_t>>& texture(std::launch policy) {
+  std::call_once(g_started, [policy] { g_png = std::async(policy, make_png).share(); });
+  return g_png;
+}
+
+}  // namespace
+
+void prefetch_bark_texture() { texture(std::launch::async); }
+
 const std::vector<std::uint8_t>& bark_texture_png() {
-  static const std::vector<std::uint8_t> png = make_png();  // thread-safe one-time init
-  return png;
+  // A copy of the shared future per caller (concurrent get() on one object is not safe); the
+  // value lives in the shared state g_png holds.
+  const std::shared_future<std::vector<std::uint8_t>> f = texture(std::launch::deferred);
+  return f.get();
 }
 
 }  // namespace treerecon

@@ -99,12 +99,12 @@ TEST(Sweep, RulesOnHandMadeSkeleton) {
   HandSkeleton h = hand_skeleton();
   const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
   auto r = [&](int id) { return out.node(id).radius; };
-  // Coherent samples kept (smoothed by the median of the kept ones within 3 nodes: n5 sees n4
-  // and itself).
+  // Coherent, reliable samples keep their measured radius (the fit through their window
+  // medians, 8.5 cm at n5, only judges them: 8 cm is within 25 % of it).
   EXPECT_DOUBLE_EQ(r(0), 0.10);
   EXPECT_DOUBLE_EQ(r(1), 0.10);
   EXPECT_DOUBLE_EQ(r(4), 0.09);
-  EXPECT_DOUBLE_EQ(r(5), 0.085);
+  EXPECT_DOUBLE_EQ(r(5), 0.08);
   // The spike at n2 is incoherent: replaced by interpolation between n1 and n4 (as is n3).
   EXPECT_FALSE(h.slices[2].consistent);
   EXPECT_EQ(h.slices[2].verdict, SweepVerdict::Incoherent);
@@ -187,18 +187,33 @@ TEST(Sweep, ACorruptedStretchDoesNotDragTheAxisDown) {
   for (std::size_t k = 0; k < 20; ++k) EXPECT_NEAR(out.node(static_cast<int>(k)).radius, 0.10, 1e-12) << "node " << k;
 }
 
-TEST(Sweep, UnreliableSamplesFallBackToTheMethodsClamp) {
-  // The same corrupted stretch, but every circle is poor (a quarter of the circle covered, as on
-  // sparse scans): the axis is not measured, so the method's running clamp applies (a thick
-  // sample after a thin one is set to 0.85 x it), and nothing grows towards the tip.
+TEST(Sweep, UnreliableSamplesAreNotDraggedDownEither) {
+  // The same corrupted stretch, but every circle is poor (30 % of the ring covered, as on sparse
+  // scans): the axis is not measured. The method's running clamp set a thick sample after a
+  // thin one to 0.85 x it, node after node (treels_spruce's stem went from 7 cm to 10 um); the
+  // same L1 antitone fit as on measured axes lets the long 10 cm run outvote the 4 cm stretch.
   std::vector<double> r(20, 0.10);
   for (std::size_t k = 5; k < 9; ++k) r[k] = 0.04;
   auto [s, sl] = sampled_axis(r);
   for (FitSlice& f : sl) f.coverage = 0.3;
   const Skeleton out = sweep_radii(s, sl, FitOptions{});
-  EXPECT_NEAR(out.node(4).radius, 0.10, 1e-12);
-  EXPECT_NEAR(out.node(9).radius, 0.85 * out.node(8).radius, 1e-12);
+  for (int k = 0; k < 19; ++k) EXPECT_NEAR(out.node(k).radius, 0.10, 1e-12) << k;
   for (int k = 1; k < 20; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
+}
+
+TEST(Sweep, OneThinPoorSliceLowOnAStemDoesNotThinTheRest) {
+  // Poor circles (30 % of the ring) up a 10 cm stem with every other node unsampled, two
+  // coherent 6 cm slices at the base (cut by the ground): the stem keeps 10 cm (the clamp
+  // ratcheted it down by 0.85 per node from there).
+  std::vector<double> r(30, 0.10);
+  r[0] = r[2] = 0.06;
+  auto [s, sl] = sampled_axis(r);
+  for (std::size_t k = 0; k < sl.size(); ++k) {
+    sl[k].coverage = 0.3;
+    if (k % 2 == 1) sl[k].sampled = false;
+  }
+  const Skeleton out = sweep_radii(s, sl, FitOptions{});
+  for (int k = 2; k < 28; ++k) EXPECT_NEAR(out.node(k).radius, 0.10, 1e-12) << k;
 }
 
 TEST(Sweep, PastTheMeasurementTheStemTapersByThePipeModel) {
@@ -283,7 +298,9 @@ TEST(Sweep, ThickThenThinFollowsTheStep) {
   const Skeleton out = sweep_radii(s, sl, FitOptions{});
   for (int k = 0; k < 10; ++k) EXPECT_NEAR(out.node(k).radius, 0.12, 0.004) << k;
   for (int k = 14; k < 24; ++k) EXPECT_NEAR(out.node(k).radius, 0.03, 0.0015) << k;
-  for (int k = 1; k < 24; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 1e-12) << k;
+  // The reliable circles keep their measured radii: no growth beyond the noise (2 x 3 mm).
+  for (int k = 1; k < 24; ++k) EXPECT_LE(out.node(k).radius, out.node(k - 1).radius + 0.006 + 1e-12) << k;
+  for (int k = 0; k < 10; ++k) EXPECT_DOUBLE_EQ(out.node(k).radius, r[static_cast<std::size_t>(k)]) << k;
 }
 
 TEST(Sweep, LateralSamplesInsideTheParentAreDropped) {

@@ -64,6 +64,13 @@ FitResult fit(const PointCloud& cloud, const Skeleton& sk) {
   return fit_skeleton(cloud, sk, FitOptions{}, Progress::silent(), report);
 }
 
+// The thesis' residual table and issue #15's share: the median swept residual at most 1.5 x the
+// direct one, and at least 70 % of the reliable circles keep their measured radius (within 10 %).
+void expect_keeps_what_the_scan_supports(const FitResult& f) {
+  EXPECT_LE(f.stats.slice_swept.median, 1.5 * f.stats.slice_direct.median);
+  EXPECT_GE(static_cast<double>(f.stats.reliable_kept), 0.7 * static_cast<double>(f.stats.reliable));
+}
+
 TEST(RealData, OneSidedArcKeepsItsRadius) {
   // A scanner on one side sees 140 degrees of a 12 cm trunk: the circles cover too little of the
   // ring to be "reliable", but they and the points say 12 cm; the pipe model must not replace it.
@@ -75,6 +82,7 @@ TEST(RealData, OneSidedArcKeepsItsRadius) {
   add_surface(cloud, rng, s);
   const FitResult f = fit(cloud, straight_skeleton(s));
   EXPECT_NEAR(middle_radius(f), 0.12, 0.012);
+  expect_keeps_what_the_scan_supports(f);
 }
 
 TEST(RealData, OneSidedArcWithTheSkeletonOnTheScannedSide) {
@@ -89,6 +97,7 @@ TEST(RealData, OneSidedArcWithTheSkeletonOnTheScannedSide) {
   const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
   const FitResult f = fit(cloud, straight_skeleton(s, 0.05, 0.06 * towards_scan));
   EXPECT_NEAR(middle_radius(f), 0.12, 0.018);
+  expect_keeps_what_the_scan_supports(f);
 }
 
 TEST(RealData, DoubledWallReadsBetweenTheTwoPasses) {
@@ -100,9 +109,11 @@ TEST(RealData, DoubledWallReadsBetweenTheTwoPasses) {
   s.wall_offset = 0.02;
   PointCloud cloud;
   add_surface(cloud, rng, s);
-  const double r = middle_radius(fit(cloud, straight_skeleton(s)));
+  const FitResult f = fit(cloud, straight_skeleton(s));
+  const double r = middle_radius(f);
   EXPECT_GE(r, 0.095);
   EXPECT_LE(r, 0.125);
+  expect_keeps_what_the_scan_supports(f);
 }
 
 TEST(RealData, LeavesInTheSlabDoNotInflateTheRadius) {
@@ -118,7 +129,9 @@ TEST(RealData, LeavesInTheSlabDoNotInflateTheRadius) {
     const double rr = rng.uniform(s.radius + 0.03, 0.35), phi = rng.uniform(0.0, 2 * kPi), z = rng.uniform(0.0, s.length);
     cloud.add_world({rr * std::cos(phi), rr * std::sin(phi), z});
   }
-  EXPECT_NEAR(middle_radius(fit(cloud, straight_skeleton(s))), 0.08, 0.008);
+  const FitResult f = fit(cloud, straight_skeleton(s));
+  EXPECT_NEAR(middle_radius(f), 0.08, 0.008);
+  expect_keeps_what_the_scan_supports(f);
 }
 
 TEST(RealData, CentimetreNoiseOnATrunk) {
@@ -131,7 +144,9 @@ TEST(RealData, CentimetreNoiseOnATrunk) {
   s.length = 4.0;
   PointCloud cloud;
   add_surface(cloud, rng, s);
-  EXPECT_NEAR(middle_radius(fit(cloud, straight_skeleton(s, 0.1))), 0.20, 0.03);
+  const FitResult f = fit(cloud, straight_skeleton(s, 0.1));
+  EXPECT_NEAR(middle_radius(f), 0.20, 0.03);
+  expect_keeps_what_the_scan_supports(f);
 }
 
 TEST(ScanFoliage, CardsLieInTheLeafPointsPlanes) {

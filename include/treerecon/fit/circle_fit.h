@@ -36,6 +36,7 @@ struct CircleFit {
   double coverage = 0.0;   // share of 16 angular sectors holding an inlier
   std::size_t inliers = 0;
   std::vector<float> inlier_distances;  // rho_i = |p_i - c| of the inliers
+  std::vector<std::uint32_t> inlier_indices;  // their indices in the input, same order
 };
 
 // The circle through three points, or nullopt when they are (nearly) collinear.

@@ -83,5 +83,8 @@ std::vector<TubeFrame> parallel_transport_frames(const std::vector<Eigen::Vector
 
 // The procedural bark texture as PNG bytes (value noise, deterministic, tiles in u and v).
 const std::vector<std::uint8_t>& bark_texture_png();
+// Starts making bark_texture_png() on its own thread, so that it overlaps other work (it costs
+// ~30 ms); bark_texture_png() then waits for it. Without it the texture is made on first use.
+void prefetch_bark_texture();
 
 }  // namespace treerecon
