@@ -32,6 +32,7 @@ CLOUD_EXTS = (".xyz", ".las", ".asc", ".txt", ".ply")
 TIME_FACTOR = 0.2
 MEMORY_FACTOR = 0.25
 RESIDUAL_RATIO = 1.5
+RELIABLE_KEPT_SHARE = 0.7  # issue #15: reliable circles that keep their measured radius (within 10 %)
 OFF_POINTS_SHARE = 0.02  # the fitted skeleton's length off the points (#15 skeleton target)
 YES, NO = "✓", "✗"
 
@@ -378,6 +379,11 @@ def main():
         d["res_direct"], d["res_swept"] = dm, sm
         d["res_ratio"] = sm / dm if dm and sm is not None and dm > 0 else None
         d["v_ratio"] = None if not ok else (d["res_ratio"] is not None and d["res_ratio"] <= RESIDUAL_RATIO)
+        d["reliable"] = get(rep, "metrics/fit/reliable")
+        d["reliable_kept"] = get(rep, "metrics/fit/reliable_kept")
+        # No reliable circle at all: the share is undefined, counted as not met.
+        d["v_reliable"] = None if not ok else (bool(d["reliable"]) and d["reliable_kept"] is not None and
+                                               d["reliable_kept"] >= RELIABLE_KEPT_SHARE * d["reliable"])
         d["off"] = get(rep, "metrics/fit/skeleton_off_points_share")
         d["cover"] = get(rep, "metrics/fit/skeleton_point_coverage")
         d["v_off"] = None if not ok else (d["off"] is not None and d["off"] <= OFF_POINTS_SHARE)
@@ -480,6 +486,7 @@ def main():
                        ("v_mean", "mean point→model ≤ AdTree"), ("v_within", "points within 2 cm ≥ AdTree"),
                        ("v_area", "model area > 5 cm ≤ AdTree"),
                        ("v_ratio", f"median slice residual swept / direct ≤ {RESIDUAL_RATIO:g}"),
+                       ("v_reliable", f"reliable circles keeping their radius (within 10 %) ≥ {100 * RELIABLE_KEPT_SHARE:g} % (none: not met)"),
                        ("v_off", f"fitted skeleton length off the points ≤ {100 * OFF_POINTS_SHARE:g} %")):
         n = sum(1 for d in rows if d[key])
         L.append(f"- {label}: targets met on {n} of {total} clouds")
@@ -490,19 +497,20 @@ def main():
     L.append("Cross-sections: `fit/sampled` of `fit/nodes` skeleton nodes were cut; kept = `fit/kept` / `fit/sampled` (`fit/kept`: consistent cross-sections whose final radius is within 5 % of "
              "their own circle's, not the same count as the verdict `kept`). "
              "Verdicts: `fit/verdict/*` (non-zero ones). Residuals: median per-slice |r_i − r_p| in mm, direct "
-             f"(the circle fitted to the slice) and swept (the final radius); target ratio ≤ {RESIDUAL_RATIO:g}. "
+             f"(the slice's inliers against the circle fitted to them) and swept (against the swept cylinder: its axis and radius); target ratio ≤ {RESIDUAL_RATIO:g}. "
+             f"Reliable kept: `fit/reliable_kept` / `fit/reliable` (cross-sections with a reliable circle whose swept radius is within 10 % of it); target ≥ {100 * RELIABLE_KEPT_SHARE:g} %. "
              "Volume, height and DBH: `qsm/*`. Skeleton support (`fit/skeleton_off_points_share`, "
              "`fit/skeleton_point_coverage`, skeleton/compare.h): share of the fitted skeleton's length farther than "
              "max(5 cm, 2 × its swept radius) from every cleaned point (an edge across empty space; target ≤ "
              f"{100 * OFF_POINTS_SHARE:g} %), and share of the cleaned points within that distance of it.")
     L.append("")
-    L.append("| cloud | nodes | sampled | kept | verdicts | slice residual direct / swept mm | ratio | volume m³ | height m | DBH cm | cylinders | skeleton off points | point coverage |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    L.append("| cloud | nodes | sampled | kept | verdicts | slice residual direct / swept mm | ratio | reliable kept | volume m³ | height m | DBH cm | cylinders | skeleton off points | point coverage |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for d in rows:
         m = (d["rep"] or {}).get("metrics")
         if not m:
             why = "failed" if not d["ok"] else "no report"
-            L.append(f"| {d['name']} | {why} | | | | | | | | | | | |")
+            L.append(f"| {d['name']} | {why} | | | | | | | | | | | | |")
             continue
         sampled, kept, nodes = get(m, "fit/sampled"), get(m, "fit/kept"), get(m, "fit/nodes")
         share = f"{kept} ({100 * kept / sampled:.1f} %)" if sampled else f"{kept}"
@@ -511,8 +519,10 @@ def main():
         dm, sm = d["res_direct"], d["res_swept"]
         res = f"{fmt(None if dm is None else dm * 1000, 1)} / {fmt(None if sm is None else sm * 1000, 1)}"
         ratio = f"{fmt(d['res_ratio'], 2)} {verdict(d['v_ratio'])}"
+        rel, relk = d["reliable"], d["reliable_kept"]
+        rk = (f"{relk} / {rel} ({100 * relk / rel:.0f} %) {verdict(d['v_reliable'])}" if rel else f"0 / 0 {verdict(d['v_reliable'])}") if rel is not None else "—"
         dbh = get(m, "qsm/dbh_m")
-        L.append(f"| {d['name']} | {nodes} | {sampled} | {share} | {vtxt} | {res} | {ratio} | "
+        L.append(f"| {d['name']} | {nodes} | {sampled} | {share} | {vtxt} | {res} | {ratio} | {rk} | "
                  f"{fmt(get(m, 'qsm/total_volume_m3'), 3)} | {fmt(get(m, 'qsm/height_m'), 2)} | "
                  f"{fmt(None if dbh is None else dbh * 100, 1)} | {get(m, 'qsm/cylinders', '')} | "
                  f"{fmt(None if d['off'] is None else 100 * d['off'], 1)} % {verdict(d['v_off'])} | "

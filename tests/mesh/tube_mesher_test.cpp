@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <thread>
 
 #include "treerecon/core/error.h"
 #include "treerecon/core/random.h"
@@ -566,6 +567,22 @@ TEST(TubeMesher, BarkMaterialAndTexture) {
   EXPECT_EQ(png[20 + 2], 2);  // height 0x00000200
   ASSERT_EQ(m.submeshes.size(), 1u);
   EXPECT_EQ(m.submeshes[0].index_count, m.indices.size());
+}
+
+TEST(TubeMesher, BarkTextureMadeOnceWhetherPrefetchedOrNot) {
+  // prefetch_bark_texture() makes it on another thread; callers on several threads, before or
+  // after it finished, get the one texture of the process (the same bytes every time).
+  prefetch_bark_texture();
+  std::array<const std::vector<std::uint8_t>*, 4> seen{};
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < seen.size(); ++i) threads.emplace_back([&seen, i] { seen[i] = &bark_texture_png(); });
+  for (std::thread& t : threads) t.join();
+  prefetch_bark_texture();  // a second call does nothing
+  for (const auto* p : seen) EXPECT_EQ(p, &bark_texture_png());
+  const std::uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  ASSERT_GT(bark_texture_png().size(), 1000u);
+  EXPECT_EQ(0, std::memcmp(bark_texture_png().data(), sig, 8));
+  EXPECT_EQ(mesh_skeleton(straight(1, 0.1, 2)).materials.at(0).base_color_png, bark_texture_png());
 }
 
 }  // namespace
