@@ -712,9 +712,12 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
       slice(k).verdict = SweepVerdict::Kept;
       // A reliable circle is the scan's word on the radius: the fit corrects outliers, it does
       // not replace a coherent measurement (issue #15: "the sweep exists to correct outliers").
-      // Within the coherence tolerance of the fitted radius and at most the cap it is kept as
-      // measured (radii may then grow by the bark's noise towards the tip).
-      if (reliable(k) && std::abs(y[k] - v[k]) <= o.consistency * v[k] && y[k] <= cap) v[k] = y[k];
+      // From the coherence tolerance below the fitted radius up to kKeptTolerance above it (and
+      // at most the cap) it is kept as measured. Not more above: a slice through a junction
+      // reads the elongated section as a wider circle that fits well.
+      if (reliable(k) && y[k] >= (1.0 - o.consistency) * v[k] && y[k] <= (1.0 + kKeptTolerance) * v[k] && y[k] <= cap) {
+        v[k] = y[k];
+      }
     }
     std::vector<std::size_t> centred;  // nodes moved to their circle centre
     for (std::size_t k = 0; k < m; ++k) {
