@@ -56,15 +56,6 @@ struct Terrain {
   }
 };
 
-double reflectance(Surface s) {
-  switch (s) {
-    case Surface::Bark: return 0.55;
-    case Surface::Leaves: return 0.35;
-    case Surface::Ground: return 0.25;
-    default: return 0.0;
-  }
-}
-
 }  // namespace
 
 SynthPlot make_plot(const PlotSpec& spec, Progress& progress) {
@@ -273,7 +264,7 @@ SynthPlot make_plot(const PlotSpec& spec, Progress& progress) {
     if (r.uniform() < p_drop) continue;
     const double t = h.t + r.normal(0.0, noise.sigma(h.t));
     plot.cloud.add_world(rays[i].origin + d * t);
-    plot.cloud.intensity().push_back(static_cast<float>(reflectance(h.surface) * cos_inc));
+    plot.cloud.intensity().push_back(static_cast<float>(surface_reflectance(h.surface) * cos_inc));
     plot.tree.push_back(h.surface == Surface::Ground ? 0 : static_cast<std::int32_t>(h.tag));
   }
   for (std::int32_t id : plot.tree) {

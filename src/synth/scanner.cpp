@@ -104,7 +104,9 @@ std::uint64_t mix(std::uint64_t x) {
   return x ^ (x >> 31);
 }
 
-double reflectance(Surface s) {
+}  // namespace
+
+double surface_reflectance(Surface s) {
   switch (s) {
     case Surface::Bark: return 0.55;
     case Surface::Leaves: return 0.35;
@@ -112,8 +114,6 @@ double reflectance(Surface s) {
     default: return 0.0;
   }
 }
-
-}  // namespace
 
 SimulatedScan simulate_scan(const RayCaster& caster, const ScanView& view, const Aabb3d& frame_box,
                             const NoiseModel& noise, int columns, int rows, std::uint64_t seed,
@@ -193,7 +193,7 @@ SimulatedScan simulate_scan(const RayCaster& caster, const ScanView& view, const
     const double zn = z + rng.normal(0.0, noise.sigma(z));
     const double t = depth_axis ? zn / along : zn;
     cloud.add_world(view.position + d * t);
-    cloud.intensity().push_back(static_cast<float>(reflectance(h.surface) * cos_inc));
+    cloud.intensity().push_back(static_cast<float>(surface_reflectance(h.surface) * cos_inc));
     if (h.surface == Surface::Bark) ++out.bark_points;
     else if (h.surface == Surface::Leaves) ++out.leaf_points;
     else ++out.ground_points;

@@ -61,6 +61,10 @@ struct SimulatedScan {
   std::size_t bark_points = 0, leaf_points = 0, ground_points = 0;
 };
 
+// The simulated return strength of a surface at normal incidence (0..1; times the cosine of
+// the incidence angle for a return): one table for the tree scans and the plot scans.
+double surface_reflectance(Surface s);
+
 // Casts columns x rows rays on a pinhole grid whose field of view just covers `frame_box`
 // seen from the view (so no ray is wasted on empty sky), in row-major order; returns are
 // kept in ray order. `seed` and `view_index` select the noise draws.
