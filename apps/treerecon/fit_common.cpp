@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "treerecon/cloud/kd_tree.h"
 #include "treerecon/cloud/trees.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
@@ -154,11 +155,14 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     fit = fit_skeleton(cloud, skeleton, fo, ctx.progress, ctx.report, cloud_source, skeleton_source);
   }
   report_fit(fit, ctx.report);
+  // Every cleaned point, wood and leaf, indexed once for the pull and the support below.
+  const std::vector<Eigen::Vector3f> all_finite = finite_positions(all_points);  // the tree's points
+  const KdTree all_tree(all_finite);
   {
     // The skeleton onto the scan where it crosses a gap of the wood (fit/fit.h): the wood of a
     // leafy crown is sparse and gappy, and its skeleton's nodes and edges may lie in empty space.
     auto s = ctx.report.stage("pull");
-    const PullStats ps = pull_to_points(fit, all_points);
+    const PullStats ps = pull_to_points(fit, all_tree, all_points.origin());
     ctx.report.set("fit/pulled_to_points", ps.moved);
     ctx.report.set("fit/inserted_on_points", ps.inserted);
     ctx.report.set("fit/rerouted_edges", ps.rerouted);
@@ -169,7 +173,7 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
     // The fitted skeleton's support by every cleaned point (issue #15: no edge across empty
     // space; skeleton/compare.h: max(5 cm, 2 r) with the swept radii), only with --report.
     auto s = ctx.report.stage("fit/support");
-    const SkeletonSupport sup = skeleton_support(fit.skeleton, all_points);
+    const SkeletonSupport sup = skeleton_support(fit.skeleton, all_tree, all_points.origin());
     ctx.report.set("fit/skeleton_off_points_share", sup.off_points_share);
     ctx.report.set("fit/skeleton_point_coverage", sup.coverage);
     ctx.report.set("fit/skeleton_length_m", sup.length);

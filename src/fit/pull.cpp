@@ -127,17 +127,17 @@ void reroute_through_points(Skeleton& sk, const std::vector<Eigen::Vector3f>& po
 }  // namespace
 
 PullStats pull_to_points(FitResult& fit, const PointCloud& cloud, const PullOptions& o) {
+  if (fit.skeleton.empty() || cloud.empty() || fit.slices.size() != fit.skeleton.size()) return {};
+  const std::vector<Eigen::Vector3f> points = finite_positions(cloud);
+  if (points.empty()) return {};
+  return pull_to_points(fit, KdTree(points), cloud.origin(), o);
+}
+
+PullStats pull_to_points(FitResult& fit, const KdTree& tree, const Eigen::Vector3d& origin, const PullOptions& o) {
   PullStats st;
   Skeleton& sk = fit.skeleton;
-  if (sk.empty() || cloud.empty() || fit.slices.size() != sk.size()) return st;
-  std::vector<Eigen::Vector3f> points;
-  points.reserve(cloud.size());
-  for (const auto& p : cloud.positions()) {
-    if (p.allFinite()) points.push_back(p);
-  }
-  if (points.empty()) return st;
-  const KdTree tree(points);
-  const Eigen::Vector3d origin = cloud.origin();
+  const std::vector<Eigen::Vector3f>& points = tree.points();
+  if (sk.empty() || points.empty() || fit.slices.size() != sk.size()) return st;
   // The least move that brings q within `target` of its nearest point (zero when it is already).
   auto pull = [&](const Eigen::Vector3d& q, double target, double* dist = nullptr) -> Eigen::Vector3d {
     const auto m = tree.nearest((q - origin).cast<float>());

@@ -82,13 +82,18 @@ SkeletonAccuracy compare_to_axes(const Skeleton& skeleton, const std::vector<Axi
   return acc;
 }
 
-SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
-                                 const SkeletonSupportOptions& o) {
+std::vector<Eigen::Vector3f> finite_positions(const PointCloud& cloud) {
   std::vector<Eigen::Vector3f> points;
   points.reserve(cloud.size());
   for (const auto& p : cloud.positions()) {
     if (p.allFinite()) points.push_back(p);
   }
+  return points;
+}
+
+SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
+                                 const SkeletonSupportOptions& o) {
+  const std::vector<Eigen::Vector3f> points = finite_positions(cloud);
   if (points.empty()) return {};
   const KdTree tree(points);
   return skeleton_support(skeleton, tree, cloud.origin(), o);

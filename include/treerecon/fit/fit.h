@@ -201,6 +201,10 @@ struct PullStats {
   std::size_t rerouted = 0, rerouted_nodes = 0, unrouted = 0;  // edges through the points, their new nodes, edges left
 };
 PullStats pull_to_points(FitResult& fit, const PointCloud& cloud, const PullOptions& options = {});
+// The same against a k-d tree already built over the cloud's finite_positions() relative to
+// `origin` (saves building it again where the caller has one).
+PullStats pull_to_points(FitResult& fit, const KdTree& points, const Eigen::Vector3d& origin,
+                         const PullOptions& options = {});
 
 // Units: the cloud's extent (largest bounding-box side) tells millimetres / feet from metres.
 enum class LengthUnit : std::uint8_t { Metre, Centimetre, Millimetre, Foot, Inch };

@@ -62,6 +62,9 @@ struct SkeletonSupport {
 
 SkeletonSupport skeleton_support(const Skeleton& skeleton, const PointCloud& cloud,
                                  const SkeletonSupportOptions& options = {});
+// The cloud's finite points (relative to its origin), in order: the points the support (and the
+// fit's pull_to_points) index in a k-d tree.
+std::vector<Eigen::Vector3f> finite_positions(const PointCloud& cloud);
 // The same against a k-d tree already built over finite points relative to `origin` (saves
 // building one again where the caller has it).
 SkeletonSupport skeleton_support(const Skeleton& skeleton, const KdTree& points, const Eigen::Vector3d& origin,
