@@ -5,7 +5,7 @@
 # `treerecon <photo command> ...` execs treerecon-full beside it with the same argv.
 
 # Scan commands: in both executables. Every other cmd_<verb>.cpp goes to treerecon-full only.
-set(scan_commands clean cloud edit eval fit info mesh segment skeleton)
+set(scan_commands batch clean cloud edit eval fit info mesh segment skeleton)
 set(scan_modules treerecon::core treerecon::io treerecon::mesh treerecon::cloud treerecon::skeleton
                  treerecon::eval treerecon::growth treerecon::fit)
 

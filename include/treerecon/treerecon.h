@@ -14,6 +14,7 @@
 #include "treerecon/core/skeleton.h"
 #include "treerecon/core/types.h"
 #include "treerecon/core/union_find.h"
+#include "treerecon/io/batch.h"
 #include "treerecon/io/classified_cloud_io.h"
 #include "treerecon/io/file_info.h"
 #include "treerecon/io/las_writer.h"
