@@ -10,6 +10,7 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev glslang-tools
   libembree-dev libosd-dev libqhull-dev
   libcpp-httplib-dev chromium
+  munge slurmctld slurmd slurm-client
 )
 
 # The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.

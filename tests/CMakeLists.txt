@@ -37,3 +37,11 @@ add_test(NAME embed_example
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/tmp/embed_example -DCONFIG=$<CONFIG>
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_example.cmake)
 set_tests_properties(embed_example PROPERTIES TIMEOUT 600)
+
+# `treerecon batch` on a real one-node Slurm (#19 item 4): munged, slurmctld and slurmd started
+# in a temporary folder, 20 jobs as 4 array tasks, one killed and resubmitted, then the merge;
+# exit 77 = skipped when Debian's slurm packages are absent.
+add_test(NAME slurm_batch
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_batch_test.sh $<TARGET_FILE:treerecon>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/tmp/slurm_batch)
+set_tests_properties(slurm_batch PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
