@@ -75,12 +75,10 @@ PlannedJob plan(const BatchJob& job, const BatchArgs& a) {
 // rebuilt treerecon reruns the jobs (the version number alone does not change between commits).
 std::string engine_identity(const fs::path& self) {
   std::string id = std::string("treerecon ") + TREERECON_VERSION;
-  const std::vector<fs::path> binaries = {self, self.parent_path() / "treerecon-full"};
-  for (const fs::path& b : binaries) {
-    std::error_code ec;
-    if (!fs::is_regular_file(b, ec)) continue;
-    id += " " + b.filename().string() + ":" + batch_job_key("", {}, b.string());
-  }
+  id += " " + self.filename().string() + ":" + batch_job_key("", {}, "/proc/self/exe");
+  const fs::path full = self.parent_path() / "treerecon-full";
+  std::error_code ec;
+  if (full != self && fs::is_regular_file(full, ec)) id += " treerecon-full:" + batch_job_key("", {}, full.string());
   return id;
 }
 
@@ -127,7 +125,10 @@ pid_t start_job(const fs::path& self, const fs::path& dir, const std::vector<std
     ::dup2(null, 0);
     ::dup2(log, 1);
     ::dup2(log, 2);
-    ::execv(argv[0], argv.data());
+    // /proc/self/exe, not its path: a treerecon rebuilt or upgraded while a batch runs replaces
+    // the file, and every later job would fail to start (the path reads "... (deleted)") or run
+    // another version than the one the jobs' keys name.
+    ::execv("/proc/self/exe", argv.data());
     const char* msg = "error: cannot run treerecon for this job\n";
     (void)!::write(2, msg, std::strlen(msg));
     ::_exit(127);

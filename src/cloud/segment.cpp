@@ -27,11 +27,13 @@ constexpr double kMinGroundShare = 0.1;
 // Canopy model cells hold ~kCanopyPointsPerCell points (airborne densities: 1-50 /m^2).
 constexpr double kCanopyPointsPerCell = 4.0;
 constexpr double kMinCanopyCell = 0.25, kMaxCanopyCell = 2.0;
-// Local-maximum window radius: 1 + 0.05 h m (crowns widen with height), at most 3 m; two tops
-// are one tree unless the canopy between them dips by more than kTopDip of the lower one or
-// by kTopDipMax metres (tall trees with small crowns: a 1.5 m dip between them is two crowns).
+// Local-maximum window radius: 1 + 0.05 h m (crowns widen with height), at most 3 m: the seeds of
+// the crowns. Two seeds are one crown unless the lower stands more than min(kTopDip x its height,
+// kTopDipMax) above the highest pass between them (flood_crowns). kTopDip: 0.10-0.20 give the same
+// shares on the synthetic ALS plots of seeds 1-8 (every tree >= 94 % of its points, 157-160 of
+// 160 found); 0.15 is the middle. kTopDipMax: tall trees with small crowns, a 1.5 m dip is two.
 constexpr double kTopWindowBase = 1.0, kTopWindowSlope = 0.05, kTopWindowMax = 3.0;
-constexpr double kTopDip = 0.25, kTopDipMax = 1.5;
+constexpr double kTopDip = 0.15, kTopDipMax = 1.5;
 constexpr double kMinCanopy = 0.5;  // m: lower canopy cells belong to no crown
 // Stems: a band cluster fills >= kStemFillSlices of kStemSlices height slices and has at least
 // kMinStemPoints points. Wide clusters (a stem with a branch) are retried on the lowest
@@ -339,29 +341,56 @@ std::vector<std::size_t> canopy_tops(const Grid& chm, const SegmentOptions& o) {
   return tops;
 }
 
-// Tops that are one tree (no dip between them) share a group: the returned label per top.
-std::vector<std::uint32_t> merge_tops(const Grid& chm, const std::vector<std::size_t>& tops) {
-  UnionFind uf(tops.size());
-  const double reach = 2 * kTopWindowMax + 2 * chm.cell;
+// Crowns from the tops by flooding the canopy, highest cells first (a marker-controlled
+// watershed), with persistence-based merging (ToMATo, Chazal et al. 2013): where two crowns first
+// touch, at their highest pass, the one with the lower top joins the other unless its top stands
+// more than min(kTopDip x its height, kTopDipMax) above that pass. Unlike a dip measured on the
+// straight line between two tops, the pass does not see a gap inside one crown that the crown
+// grows around. cell_top: the seed top of each cell's region (-1: no crown); group: the root top
+// (the highest of its crown) of each top.
+struct Crowns {
+  std::vector<std::int32_t> cell_top;
+  std::vector<std::uint32_t> group;
+};
+
+Crowns flood_crowns(const Grid& chm, const std::vector<std::size_t>& tops) {
+  Crowns r;
+  r.cell_top.assign(chm.size(), -1);
+  UnionFind uf(tops.size());  // unite() roots the smaller index: tops are sorted, the higher top
+  using Item = std::tuple<float, std::int64_t, std::size_t>;  // height, -order (first in wins ties), cell
+  std::priority_queue<Item> heap;
+  std::int64_t order = 0;
   for (std::uint32_t a = 0; a < tops.size(); ++a) {
-    const Eigen::Vector2d pa(chm.cx(static_cast<int>(tops[a] % chm.nx)), chm.cy(static_cast<int>(tops[a] / chm.nx)));
-    for (std::uint32_t b = a + 1; b < tops.size(); ++b) {
-      const Eigen::Vector2d pb(chm.cx(static_cast<int>(tops[b] % chm.nx)), chm.cy(static_cast<int>(tops[b] / chm.nx)));
-      const double d = (pb - pa).norm();
-      if (d > reach) continue;
-      const double lower = std::min(chm.v[tops[a]], chm.v[tops[b]]);
-      const int steps = std::max(2, static_cast<int>(std::ceil(2 * d / chm.cell)));
-      double low = lower;
-      for (int s = 1; s < steps; ++s) {
-        const Eigen::Vector2d p = pa + (pb - pa) * (static_cast<double>(s) / steps);
-        low = std::min(low, static_cast<double>(chm.v[chm.at(chm.col(p.x()), chm.row(p.y()))]));
+    r.cell_top[tops[a]] = static_cast<std::int32_t>(a);
+    heap.emplace(chm.v[tops[a]], -(order++), tops[a]);
+  }
+  while (!heap.empty()) {
+    const auto [z, ord, c] = heap.top();
+    heap.pop();
+    const std::int32_t tc = r.cell_top[c];
+    const int ix = static_cast<int>(c % chm.nx), iy = static_cast<int>(c / chm.nx);
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int x = ix + dx, y = iy + dy;
+        if (x < 0 || y < 0 || x >= chm.nx || y >= chm.ny) continue;
+        const std::size_t m = chm.at(x, y);
+        if (chm.v[m] < kMinCanopy) continue;
+        if (r.cell_top[m] < 0) {
+          r.cell_top[m] = tc;
+          heap.emplace(chm.v[m], -(order++), m);
+          continue;
+        }
+        const std::uint32_t ra = uf.find(static_cast<std::uint32_t>(tc)), rb = uf.find(static_cast<std::uint32_t>(r.cell_top[m]));
+        if (ra == rb) continue;
+        const double lower = std::min(chm.v[tops[ra]], chm.v[tops[rb]]);
+        const double pass = std::min(z, chm.v[m]);
+        if (lower - pass <= std::min(kTopDip * lower, kTopDipMax)) uf.unite(ra, rb);
       }
-      if (lower - low <= std::min(kTopDip * lower, kTopDipMax)) uf.unite(a, b);
     }
   }
-  std::vector<std::uint32_t> group(tops.size());
-  for (std::uint32_t a = 0; a < tops.size(); ++a) group[a] = uf.find(a);  // tops are sorted: the root is the highest
-  return group;
+  r.group.resize(tops.size());
+  for (std::uint32_t a = 0; a < tops.size(); ++a) r.group[a] = uf.find(a);
+  return r;
 }
 
 }  // namespace
@@ -441,7 +470,7 @@ SegmentResult segment_plot(const PointCloud& cloud, const SegmentOptions& o, con
   const double density = static_cast<double>(n) / xy_area(box);
   Grid chm = make_grid(box, std::clamp(std::sqrt(kCanopyPointsPerCell / density), kMinCanopyCell, kMaxCanopyCell), kNan);
   std::vector<std::size_t> tops;
-  std::vector<std::uint32_t> top_group;
+  Crowns crowns;
   if (o.mode != SegmentMode::Tls) {
     for (std::uint32_t i : above) {
       float& z = chm.v[chm.index(pts[i])];
@@ -454,8 +483,9 @@ SegmentResult segment_plot(const PointCloud& cloud, const SegmentOptions& o, con
     }
     chm = smooth(chm);
     tops = canopy_tops(chm, o);
-    top_group = merge_tops(chm, tops);
-    res.tops_found = static_cast<std::size_t>(std::count_if(top_group.begin(), top_group.end(), [&, i = std::uint32_t{0}](std::uint32_t g) mutable { return g == i++; }));
+    crowns = flood_crowns(chm, tops);
+    const std::vector<std::uint32_t>& g = crowns.group;
+    res.tops_found = static_cast<std::size_t>(std::count_if(g.begin(), g.end(), [i = std::uint32_t{0}](std::uint32_t x) mutable { return x == i++; }));
   }
   SegmentMode mode = o.mode;
   if (mode == SegmentMode::Auto) {
@@ -574,7 +604,7 @@ SegmentResult segment_plot(const PointCloud& cloud, const SegmentOptions& o, con
     // Ids: groups in the order of their highest top, then by position as in the stem case.
     std::vector<std::size_t> roots;
     for (std::uint32_t a = 0; a < tops.size(); ++a) {
-      if (top_group[a] == a) roots.push_back(a);
+      if (crowns.group[a] == a) roots.push_back(a);
     }
     std::stable_sort(roots.begin(), roots.end(), [&](std::size_t a, std::size_t b) {
       const double xa = chm.cx(static_cast<int>(tops[a] % chm.nx)), xb = chm.cx(static_cast<int>(tops[b] % chm.nx));
@@ -589,29 +619,11 @@ SegmentResult segment_plot(const PointCloud& cloud, const SegmentOptions& o, con
       t.position = {chm.cx(static_cast<int>(tops[roots[r]] % chm.nx)), chm.cy(static_cast<int>(tops[roots[r]] / chm.nx))};
       trees.push_back(t);
     }
-    // Seeded region growing, highest cells first (a marker-controlled watershed).
+    // Each cell takes the crown of its region (flood_crowns: the watershed with its merges).
     std::vector<std::int32_t> cell_label(chm.size(), 0);
-    using Item = std::tuple<float, std::int64_t, std::size_t>;  // height, -order (first in wins ties), cell
-    std::priority_queue<Item> heap;
-    std::int64_t order = 0;
-    for (std::uint32_t a = 0; a < tops.size(); ++a) {
-      cell_label[tops[a]] = root_label[top_group[a]];
-      heap.emplace(chm.v[tops[a]], -(order++), tops[a]);
-    }
-    while (!heap.empty()) {
-      const auto [z, ord, c] = heap.top();
-      heap.pop();
-      const int ix = static_cast<int>(c % chm.nx), iy = static_cast<int>(c / chm.nx);
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int x = ix + dx, y = iy + dy;
-          if (x < 0 || y < 0 || x >= chm.nx || y >= chm.ny) continue;
-          const std::size_t m = chm.at(x, y);
-          if (cell_label[m] != 0 || chm.v[m] < kMinCanopy) continue;
-          cell_label[m] = cell_label[c];
-          heap.emplace(chm.v[m], -(order++), m);
-        }
-      }
+    for (std::size_t c = 0; c < chm.size(); ++c) {
+      const std::int32_t t = crowns.cell_top[c];
+      if (t >= 0) cell_label[c] = root_label[crowns.group[static_cast<std::size_t>(t)]];
     }
     for (std::uint32_t i : above) res.labels[i] = cell_label[chm.index(pts[i])];
     progress.end();

@@ -187,6 +187,38 @@ TEST(BatchCli, KilledBatchResumesAndRedoesOnlyUnfinishedJobs) {
   for (const std::string id : {"a", "b", "c"}) EXPECT_NE(row(out / "summary.csv", id).find(",done,0,"), std::string::npos);
 }
 
+// treerecon rebuilt or upgraded while a batch runs (the file replaced, as a linker or a package
+// manager does): the jobs still start, with the executable the batch started with.
+TEST(BatchCli, ExecutableReplacedDuringTheBatch) {
+  const Fixture f = make_batch(false);
+  const fs::path out = f.dir / "out", bin = f.dir / "bin";
+  fs::create_directories(bin);
+  const fs::path cli = fs::path(TREERECON_CLI);
+  fs::copy_file(cli, bin / "treerecon");
+  fs::copy_file(cli.parent_path() / "treerecon-full", bin / "treerecon-full");
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string exe = (bin / "treerecon").string(), m = f.manifest.string(), o = out.string();
+    const std::string log = (f.dir / "batch.log").string();
+    std::freopen(log.c_str(), "w", stderr);
+    std::freopen(log.c_str(), "a", stdout);
+    ::execl(exe.c_str(), exe.c_str(), "batch", m.c_str(), "-o", o.c_str(), "--jobs", "1", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (!fs::exists(out / "a" / "status.json") && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  fs::remove(bin / "treerecon");
+  fs::copy_file(cli, bin / "treerecon");
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << slurp(f.dir / "batch.log");
+  for (const std::string id : {"a", "b", "c"}) EXPECT_NE(row(out / "summary.csv", id).find(",done,0,"), std::string::npos) << id;
+}
+
 TEST(BatchCli, BadManifestIsOneClearError) {
   const fs::path d = test::temp_dir();
   write_stem(d / "a.xyz", 0.1);

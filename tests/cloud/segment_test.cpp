@@ -133,6 +133,41 @@ TEST(SegmentPlot, AirborneModeFromCanopyTops) {
   for (const auto& t : r.trees) EXPECT_FALSE(t.stem);
 }
 
+// One crown that grows around a gap (an open-grown tree whose centre is empty from above): a ring
+// of foliage 3 m from the centre with two tops on opposite sides, 0.8 m above the passes around the
+// ring. The straight line between the tops crosses the empty centre (a 10 m dip), the ring itself
+// does not: one tree (flood_crowns: the highest pass decides). Beside it, a second dome 3 m away,
+// across a real gap: a tree of its own.
+TEST(SegmentPlot, AirborneCrownAroundAGapIsOneTree) {
+  PointCloud cloud;
+  std::vector<std::int32_t> truth;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (double x = -6; x < 14; x += 0.25) {
+    for (double y = -6; y < 6; y += 0.25) {
+      const double px = x + 0.2 * u(rng), py = y + 0.2 * u(rng);
+      const double rho = std::hypot(px, py), theta = std::atan2(py, px);
+      const double dome = std::hypot(px - 9.5, py);
+      if (rho > 2.3 && rho < 3.7) {
+        cloud.add_world({px, py, 10 + 0.4 * std::cos(2 * theta) - 0.3 * std::abs(rho - 3)});
+        truth.push_back(1);
+      } else if (dome < 2.5) {
+        cloud.add_world({px, py, 9 - 0.6 * dome * dome / 2.5});
+        truth.push_back(2);
+      }
+      cloud.add_world({px, py, 0.01 * u(rng)});
+      truth.push_back(0);
+    }
+  }
+  SegmentOptions o;
+  o.mode = SegmentMode::Als;
+  const SegmentResult r = segment_plot(cloud, o, "ring");
+  ASSERT_EQ(r.trees.size(), 2u) << r.tops_found << " tops";
+  const SegmentScore score = score_segmentation(truth, r.labels);
+  EXPECT_EQ(score.found, 2u);
+  EXPECT_GE(score.min_point_share, 0.95);
+}
+
 TEST(SegmentPlot, Deterministic) {
   const Stand s = make_stand(2, 4.0, 3);
   SegmentOptions o;
