@@ -55,6 +55,8 @@ treerecon_module(fit DEPS treerecon::core treerecon::cloud treerecon::skeleton t
                  PRIVATE_DEPS treerecon_opensubdiv)
 include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
+include(EmbedBinary)
+treerecon_embed_binary(treerecon_mesh ${CMAKE_CURRENT_SOURCE_DIR}/data/textures/bark.png bark_texture_png_data)
 treerecon_module(view DEPS treerecon::core treerecon::io treerecon::cloud treerecon::skeleton treerecon::sdf
                  treerecon::image treerecon::mesh treerecon::eval PkgConfig::HTTPLIB)
 include(TreereconViewer)

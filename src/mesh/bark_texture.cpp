@@ -1,10 +1,10 @@
 // Procedural bark detail texture: tileable value noise (Perlin 1985 style lattice noise with
-// smoothstep interpolation) warped into vertical furrows, encoded once as PNG.
+// smoothstep interpolation) warped into vertical furrows, encoded as PNG. The program serves
+// the bytes made once and embedded at build time (data/textures/bark.png, cmake/EmbedBinary.cmake):
+// making them cost ~45 ms of CPU per run, a quarter of `treerecon cloud` on a small scan (#15).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <future>
-#include <mutex>
 #include <vector>
 
 #include "treerecon/core/png.h"
@@ -48,7 +48,7 @@ class TileNoise {
   std::vector<double> values_;
 };
 
-std::vector<std::uint8_t> make_png() {
+std::vector<std::uint8_t> make_png_now() {
   // Octaves: periods double, amplitudes halve; stretched along v (bark plates are long).
   std::vector<TileNoise> octaves;
   for (int o = 0; o < 4; ++o) octaves.emplace_back(6 << o, 4 << o, 0xBA5Cu + static_cast<std::uint64_t>(o));
@@ -90,28 +90,20 @@ std::vector<std::uint8_t> make_png() {
 
 }  // namespace
 
-namespace {
+namespace detail {
+extern const unsigned char bark_texture_png_data[];
+extern const std::size_t bark_texture_png_data_size;
+}  // namespace detail
 
-// The one texture of the process. Making it (noise + PNG encoding) costs ~30 ms of CPU, most of
-// `treerecon cloud`'s mesh stage on a small scan (bench/RESULTS.md, #15), so it can be started
-// on its own thread early (prefetch_bark_texture) and overlap the reconstruction. Same bytes.
-std::once_flag g_started;
-std::shared_future<std::vector<std::uint8_t>> g_png;
-
-const std::shared_future<std::vector<std::uint8_t>>& texture(std::launch policy) {
-  std::call_once(g_started, [policy] { g_png = std::async(policy, make_png).share(); });
-  return g_png;
-}
-
-}  // namespace
-
-void prefetch_bark_texture() { texture(std::launch::async); }
+std::vector<std::uint8_t> make_bark_texture_png() { return make_png_now(); }
 
 const std::vector<std::uint8_t>& bark_texture_png() {
-  // A copy of the shared future per caller (concurrent get() on one object is not safe); the
-  // value lives in the shared state g_png holds.
-  const std::shared_future<std::vector<std::uint8_t>> f = texture(std::launch::deferred);
-  return f.get();
+  // Built from the embedded bytes on first use (thread-safe static initialisation).
+  static const std::vector<std::uint8_t> png(detail::bark_texture_png_data,
+                                             detail::bark_texture_png_data + detail::bark_texture_png_data_size);
+  return png;
 }
+
+void prefetch_bark_texture() { (void)bark_texture_png(); }
 
 }  // namespace treerecon

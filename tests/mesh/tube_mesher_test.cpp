@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "treerecon/core/error.h"
+#include "treerecon/core/png.h"
 #include "treerecon/core/random.h"
 
 namespace treerecon {
@@ -570,8 +571,8 @@ TEST(TubeMesher, BarkMaterialAndTexture) {
 }
 
 TEST(TubeMesher, BarkTextureMadeOnceWhetherPrefetchedOrNot) {
-  // prefetch_bark_texture() makes it on another thread; callers on several threads, before or
-  // after it finished, get the one texture of the process (the same bytes every time).
+  // Callers on several threads, before or after prefetch_bark_texture(), get the one texture
+  // of the process (the same bytes every time).
   prefetch_bark_texture();
   std::array<const std::vector<std::uint8_t>*, 4> seen{};
   std::vector<std::thread> threads;
@@ -583,6 +584,20 @@ TEST(TubeMesher, BarkTextureMadeOnceWhetherPrefetchedOrNot) {
   ASSERT_GT(bark_texture_png().size(), 1000u);
   EXPECT_EQ(0, std::memcmp(bark_texture_png().data(), sig, 8));
   EXPECT_EQ(mesh_skeleton(straight(1, 0.1, 2)).materials.at(0).base_color_png, bark_texture_png());
+}
+
+TEST(TubeMesher, EmbeddedBarkTextureIsTheGeneratedOne) {
+  // data/textures/bark.png (embedded at build time) must be what the generator makes: the same
+  // pixels (the bytes too, with this build's encoder). Regenerate the file when this fails
+  // after a change to the noise.
+  const std::vector<std::uint8_t> made = make_bark_texture_png();
+  const png::Rgba a = png::decode_rgba(made), b = png::decode_rgba(bark_texture_png());
+  ASSERT_EQ(a.width, 256);
+  ASSERT_EQ(a.height, 512);
+  EXPECT_EQ(a.width, b.width);
+  EXPECT_EQ(a.height, b.height);
+  EXPECT_TRUE(a.pixels == b.pixels);
+  EXPECT_TRUE(made == bark_texture_png());
 }
 
 }  // namespace

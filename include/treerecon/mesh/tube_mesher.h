@@ -81,10 +81,14 @@ struct TubeFrame {
 std::vector<TubeFrame> parallel_transport_frames(const std::vector<Eigen::Vector3d>& points,
                                                  const Eigen::Vector3d& initial_normal);
 
-// The procedural bark texture as PNG bytes (value noise, deterministic, tiles in u and v).
+// The procedural bark texture as PNG bytes (value noise, deterministic, tiles in u and v): the
+// bytes of make_bark_texture_png() embedded at build time (data/textures/bark.png), so no run
+// pays the ~45 ms of CPU of making them. The same object on every call.
 const std::vector<std::uint8_t>& bark_texture_png();
-// Starts making bark_texture_png() on its own thread, so that it overlaps other work (it costs
-// ~30 ms); bark_texture_png() then waits for it. Without it the texture is made on first use.
+// Makes the texture from scratch (noise + PNG encoding); data/textures/bark.png holds its
+// bytes (tests/mesh: TubeMesher.EmbeddedBarkTextureIsTheGeneratedOne).
+std::vector<std::uint8_t> make_bark_texture_png();
+// Kept for callers that started the texture early: it is embedded now, so this only touches it.
 void prefetch_bark_texture();
 
 }  // namespace treerecon
