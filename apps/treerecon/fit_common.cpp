@@ -268,17 +268,18 @@ void fit_and_write(const PointCloud& cloud, const Skeleton& skeleton, const std:
   }
   if (!ctx.global.report_path.empty()) {
     // Outside accuracy (eval/surface_distance.h), only with --report. Points -> surface is
-    // exact, over a seeded 10 k of the points; the surface is sampled at 2 cm, matched to the
-    // 5 cm "invented" threshold, with at most 50 k samples. Standard errors: shares <= 0.5 %
-    // (points) and 0.22 % (surface), means 1 % of their sd (docs/fit.md). It was 6x the
-    // reconstruction's time; now under a fifth of it.
+    // exact, over a seeded 5 k of the points; the surface is sampled at 2 cm, matched to the
+    // 5 cm "invented" threshold, with at most 25 k samples; the two directions run side by side
+    // and reuse the pull's k-d tree. Standard errors: shares <= 0.71 % (points) and 0.32 %
+    // (surface), means 1.4 % of their sd (docs/fit.md). Kept under a fifth of the
+    // reconstruction's time (issue #15), also on small scans whose reconstruction takes 0.1 s.
     auto s = ctx.report.stage("eval");
     ctx.progress.begin("fit: measuring surface distances");
     constexpr double kReportSampleSpacing = 0.02;         // m
-    constexpr std::size_t kReportMaxSamples = 50'000;     // spacing grows beyond this
-    constexpr std::size_t kReportMaxPoints = 10'000;      // seeded subset beyond this
+    constexpr std::size_t kReportMaxSamples = 25'000;     // spacing grows beyond this
+    constexpr std::size_t kReportMaxPoints = 5'000;      // seeded subset beyond this
     const SurfaceDistances d =
-        surface_distances({mesh}, all_points,
+        surface_distances({mesh}, all_points, &all_tree,  // the pull's k-d tree of the same points
                           {.sample_spacing = kReportSampleSpacing, .max_samples = kReportMaxSamples,
                            .max_points = kReportMaxPoints, .seed = a.seed});
     ctx.progress.end();

@@ -43,10 +43,14 @@ double estimate_spacing(const KdTree& tree, std::size_t samples, std::uint64_t s
   std::vector<float> nn(picks.size(), -1.0f);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, picks.size(), 64), [&](const auto& r) {
     constexpr std::size_t kMax = 16;  // enough to step over a few exact duplicates
+    // The point and its nearest other first: a 2-nearest query costs a fraction of a 16-nearest
+    // one, and gives the same first non-zero distance unless the nearest is a duplicate.
+    constexpr std::size_t kFirst = 2;
     std::uint32_t idx[kMax];
     float d2[kMax];
     for (std::size_t s = r.begin(); s != r.end(); ++s) {
-      const std::size_t m = tree.knn(pts[picks[s]], kMax, idx, d2);
+      std::size_t m = tree.knn(pts[picks[s]], kFirst, idx, d2);
+      if (m == kFirst && !(d2[kFirst - 1] > 0.0f)) m = tree.knn(pts[picks[s]], kMax, idx, d2);
       for (std::size_t j = 0; j < m; ++j) {
         if (d2[j] > 0.0f) {
           nn[s] = std::sqrt(d2[j]);

@@ -5,6 +5,7 @@
 #include <tuple>
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "treerecon/cloud/kd_tree.h"
 #include "treerecon/core/random.h"
@@ -45,6 +46,8 @@ Eigen::Vector3f closest_on_triangle(const Eigen::Vector3f& p, const Triangle& t)
   return t.a + ab * (vb * denom) + ac * (vc * denom);
 }
 
+void add_samples(Samples& s, const SurfaceDistanceOptions& o);
+
 // The triangles in the cloud's frame, and (with `sample`) area samples on them.
 Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& origin,
                        const SurfaceDistanceOptions& o, bool sample = true) {
@@ -59,7 +62,13 @@ Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& o
       s.triangles.push_back(t);
     }
   }
-  if (!sample || s.triangles.empty() || !(s.area > 0.0)) return s;
+  if (sample) add_samples(s, o);
+  return s;
+}
+
+// Area samples on s.triangles (stochastically rounded per triangle, equal weights; seeded).
+void add_samples(Samples& s, const SurfaceDistanceOptions& o) {
+  if (s.triangles.empty() || !(s.area > 0.0)) return;
   double spacing = std::max(o.sample_spacing, 1e-6);
   if (s.area / (spacing * spacing) > static_cast<double>(o.max_samples))
     spacing = std::sqrt(s.area / static_cast<double>(o.max_samples));
@@ -92,7 +101,6 @@ Samples sample_surface(const std::vector<Mesh>& meshes, const Eigen::Vector3d& o
       s.weight.push_back(0.5f * (t.b - t.a).cross(t.c - t.a).norm());
     }
   }
-  return s;
 }
 
 // Weighted median and 95th percentile of values (one sort for both).
@@ -207,7 +215,7 @@ class TriangleBvh {
 std::vector<float> point_distances(const Samples& s, const PointCloud& cloud, const std::vector<std::size_t>& which) {
   std::vector<float> out(which.size(), 0.0f);
   if (s.triangles.empty()) return out;
-  const TriangleBvh bvh(s.triangles);
+  const TriangleBvh bvh(s.triangles);  // serial build: overlaps the surface side (surface_distances)
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, which.size(), 1024), [&](const auto& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i)
       out[i] = std::sqrt(bvh.nearest_squared(cloud.positions()[which[i]]));
@@ -238,46 +246,70 @@ std::vector<float> point_to_surface_distances(const std::vector<Mesh>& meshes, c
 
 SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud,
                                    const SurfaceDistanceOptions& options) {
+  return surface_distances(meshes, cloud, nullptr, options);
+}
+
+SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud, const KdTree* cloud_tree,
+                                   const SurfaceDistanceOptions& options) {
   SurfaceDistances r;
   r.points = cloud.size();
-  const Samples s = sample_surface(meshes, cloud.origin(), options);
-  r.samples = s.points.size();
+  Samples s = sample_surface(meshes, cloud.origin(), options, false);
   r.surface_area = s.area;
-  r.spacing = s.spacing;
-  if (s.points.empty() || cloud.empty()) return r;
-
-  const std::vector<std::size_t> which = chosen_points(cloud.size(), options);
-  r.points_measured = which.size();
-  const std::vector<float> pd = point_distances(s, cloud, which);
-  std::vector<std::pair<float, float>> pv(pd.size());
-  double sum = 0.0;
-  std::size_t near = 0;
-  for (std::size_t i = 0; i < pd.size(); ++i) {
-    pv[i] = {pd[i], 1.0f};
-    sum += pd[i];
-    if (pd[i] < options.near_threshold) ++near;
-    r.points_max = std::max(r.points_max, static_cast<double>(pd[i]));
+  if (s.triangles.empty() || !(s.area > 0.0) || cloud.empty()) {
+    add_samples(s, options);
+    r.samples = s.points.size();
+    r.spacing = s.spacing;
+    return r;
   }
-  r.points_mean = sum / static_cast<double>(pd.size());
-  r.points_near_share = static_cast<double>(near) / static_cast<double>(pd.size());
-  std::tie(r.points_median, r.points_p95) = median_and_p95(std::move(pv));
-  const KdTree cloud_tree(cloud.positions());
-  std::vector<float> sd(s.points.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.points.size(), 4096), [&](const auto& range) {
-    for (std::size_t i = range.begin(); i != range.end(); ++i) sd[i] = std::sqrt(cloud_tree.nearest(s.points[i]).second);
-  });
-  std::vector<std::pair<float, float>> sv(sd.size());
-  double wsum = 0.0, dsum = 0.0, far = 0.0;
-  for (std::size_t i = 0; i < sd.size(); ++i) {
-    sv[i] = {sd[i], s.weight[i]};
-    wsum += s.weight[i];
-    dsum += static_cast<double>(s.weight[i]) * sd[i];
-    if (sd[i] > options.far_threshold) far += s.weight[i];
-    r.surface_max = std::max(r.surface_max, static_cast<double>(sd[i]));
-  }
-  r.surface_mean = dsum / wsum;
-  r.surface_far_share = far / wsum;
-  std::tie(r.surface_median, r.surface_p95) = median_and_p95(std::move(sv));
+  // The two directions are independent, and each has a serial part (the BVH build; the
+  // sampling): run side by side.
+  auto points_side = [&] {
+    const std::vector<std::size_t> which = chosen_points(cloud.size(), options);
+    r.points_measured = which.size();
+    const std::vector<float> pd = point_distances(s, cloud, which);
+    std::vector<std::pair<float, float>> pv(pd.size());
+    double sum = 0.0;
+    std::size_t near = 0;
+    for (std::size_t i = 0; i < pd.size(); ++i) {
+      pv[i] = {pd[i], 1.0f};
+      sum += pd[i];
+      if (pd[i] < options.near_threshold) ++near;
+      r.points_max = std::max(r.points_max, static_cast<double>(pd[i]));
+    }
+    r.points_mean = sum / static_cast<double>(pd.size());
+    r.points_near_share = static_cast<double>(near) / static_cast<double>(pd.size());
+    std::tie(r.points_median, r.points_p95) = median_and_p95(std::move(pv));
+  };
+  auto surface_side = [&] {
+    add_samples(s, options);
+    r.samples = s.points.size();
+    r.spacing = s.spacing;
+    if (s.points.empty()) return;
+    KdTree own;
+    const KdTree* tree = cloud_tree;
+    if (!tree || tree->size() == 0) {
+      own.build(cloud.positions());
+      tree = &own;
+    }
+    std::vector<float> sd(s.points.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.points.size(), 4096), [&](const auto& range) {
+      for (std::size_t i = range.begin(); i != range.end(); ++i) sd[i] = std::sqrt(tree->nearest(s.points[i]).second);
+    });
+    std::vector<std::pair<float, float>> sv(sd.size());
+    double wsum = 0.0, dsum = 0.0, far = 0.0;
+    for (std::size_t i = 0; i < sd.size(); ++i) {
+      sv[i] = {sd[i], s.weight[i]};
+      wsum += s.weight[i];
+      dsum += static_cast<double>(s.weight[i]) * sd[i];
+      if (sd[i] > options.far_threshold) far += s.weight[i];
+      r.surface_max = std::max(r.surface_max, static_cast<double>(sd[i]));
+    }
+    r.surface_mean = dsum / wsum;
+    r.surface_far_share = far / wsum;
+    std::tie(r.surface_median, r.surface_p95) = median_and_p95(std::move(sv));
+  };
+  // The points side reads only s.triangles, which the surface side does not change.
+  tbb::parallel_invoke(points_side, surface_side);
   return r;
 }
 

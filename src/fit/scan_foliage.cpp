@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <numbers>
 #include <unordered_map>
 
@@ -50,6 +51,9 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
     if (leaf[i] && cloud.positions()[i].allFinite()) pts.push_back(cloud.positions()[i]);
   }
   if (pts.size() < o.min_points) return out;
+  // The material's leaf texture (PNG encoding) meanwhile, on its own thread: it does not depend
+  // on the points.
+  std::future<Material> material = std::async(std::launch::async, leaf_material);
   const KdTree tree(pts);
   double size = o.leaf_size;
   if (!(size > 0)) size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
@@ -81,7 +85,7 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
   for (std::size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
   const double keep = std::clamp(look.density * o.density_scale, 0.0, 1.0);
   Mesh& mesh = out.mesh;
-  mesh.materials.push_back(leaf_material());
+  mesh.materials.push_back(material.get());
   for (std::size_t ci : order) {
     const Cell& c = cells[ci];
     const double draw = rng.uniform(), tint = rng.uniform(), shade = rng.uniform(0.9, 1.05), twist = rng.uniform(-0.3, 0.3);

@@ -3,7 +3,10 @@
 // input frame (origin + position, summed in double); numbers are shortest round-trip text.
 // Vertex colours, when present, follow the position (`v x y z r g b`, MeshLab's extension).
 // UVs: Mesh follows glTF (v = 0 at the top of the image), OBJ the opposite, so vt = (u, 1 - v).
+#include <algorithm>
 #include <filesystem>
+
+#include <tbb/parallel_for.h>
 
 #include "io/formats.h"
 #include "io/mesh_checks.h"
@@ -71,21 +74,39 @@ std::string mtl_text(const std::vector<MtlEntry>& entries) {
   return t;
 }
 
+// Lines [0, n) made by line(text, i), formatted in parallel chunks and written in order (the
+// same bytes as one serial pass): number formatting is most of writing a large OBJ. Waves of
+// chunks bound the text held in memory.
+template <typename Line>
+void write_lines(std::ostream& out, std::size_t n, const Line& line) {
+  constexpr std::size_t kChunk = 4096;  // lines per task
+  constexpr std::size_t kWave = 64;     // chunks in memory at once (~10-20 MB of text)
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  std::vector<std::string> parts;
+  for (std::size_t first = 0; first < chunks; first += kWave) {
+    const std::size_t count = std::min(kWave, chunks - first);
+    parts.assign(count, {});
+    tbb::parallel_for(std::size_t{0}, count, [&](std::size_t c) {
+      std::string& t = parts[c];
+      const std::size_t begin = (first + c) * kChunk, end = std::min(n, begin + kChunk);
+      t.reserve((end - begin) * 40);
+      for (std::size_t i = begin; i < end; ++i) line(t, i);
+    });
+    for (const std::string& t : parts) out.write(t.data(), static_cast<std::streamsize>(t.size()));
+  }
+}
+
 void write_obj(std::ostream& out, const std::string& mtl_name, std::span<const Mesh> meshes,
                const std::vector<std::vector<std::string>>& material_names) {
-  std::string t = "# treerecon " TREERECON_VERSION "\nmtllib " + mtl_name + "\n";
-  auto flush = [&](bool force) {
-    if (force || t.size() > (1u << 20)) {
-      out.write(t.data(), static_cast<std::streamsize>(t.size()));
-      t.clear();
-    }
-  };
+  std::string head = "# treerecon " TREERECON_VERSION "\nmtllib " + mtl_name + "\n";
+  auto put = [&](const std::string& text) { out.write(text.data(), static_cast<std::streamsize>(text.size())); };
+  put(head);
   std::uint64_t offset = 1;  // OBJ indices are 1-based and global
   for (std::size_t mi = 0; mi < meshes.size(); ++mi) {
     const Mesh& mesh = meshes[mi];
-    t += "o " + token(mesh.name, "mesh" + std::to_string(mi)) + "\n";
+    put("o " + token(mesh.name, "mesh" + std::to_string(mi)) + "\n");
     const bool has_color = !mesh.colors.empty();
-    for (std::size_t vi = 0; vi < mesh.positions.size(); ++vi) {
+    write_lines(out, mesh.positions.size(), [&](std::string& t, std::size_t vi) {
       const auto& p = mesh.positions[vi];
       t += 'v';
       for (int c = 0; c < 3; ++c) {
@@ -105,17 +126,17 @@ void write_obj(std::ostream& out, const std::string& mtl_name, std::span<const M
         }
       }
       t += '\n';
-      flush(false);
-    }
-    for (const auto& uv : mesh.uvs) {
+    });
+    write_lines(out, mesh.uvs.size(), [&](std::string& t, std::size_t k) {
+      const auto& uv = mesh.uvs[k];
       t += "vt ";
       append_number(t, uv.x());
       t += ' ';
       append_number(t, 1.0f - uv.y());
       t += '\n';
-      flush(false);
-    }
-    for (const auto& n : mesh.normals) {
+    });
+    write_lines(out, mesh.normals.size(), [&](std::string& t, std::size_t k) {
+      const auto& n = mesh.normals[k];
       t += "vn ";
       append_number(t, n.x());
       t += ' ';
@@ -123,13 +144,13 @@ void write_obj(std::ostream& out, const std::string& mtl_name, std::span<const M
       t += ' ';
       append_number(t, n.z());
       t += '\n';
-      flush(false);
-    }
+    });
     const bool has_uv = !mesh.uvs.empty(), has_n = !mesh.normals.empty();
     for (const Submesh& g : mesh.groups()) {
       if (g.index_count == 0) continue;
-      t += "usemtl " + material_names[mi].at(g.material) + "\n";
-      for (std::uint32_t k = g.first_index; k < g.first_index + g.index_count; k += 3) {
+      put("usemtl " + material_names[mi].at(g.material) + "\n");
+      write_lines(out, g.index_count / 3, [&](std::string& t, std::size_t f) {
+        const std::size_t k = g.first_index + 3 * f;
         t += 'f';
         for (std::uint32_t c = 0; c < 3; ++c) {
           const std::uint64_t i = offset + mesh.indices[k + c];
@@ -145,12 +166,10 @@ void write_obj(std::ostream& out, const std::string& mtl_name, std::span<const M
           }
         }
         t += '\n';
-        flush(false);
-      }
+      });
     }
     offset += mesh.positions.size();
   }
-  flush(true);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include "treerecon/core/random.h"
 #include "treerecon/eval/surface_distance.h"
+#include "treerecon/cloud/kd_tree.h"
 
 using namespace treerecon;
 
@@ -146,4 +147,36 @@ TEST(SurfaceDistance, SubsetAndCoarseSamplingAgreeWithTheFullMeasure) {
   const SurfaceDistances& coarse = full;
   EXPECT_NEAR(coarse.surface_far_share, fine.surface_far_share, 0.01);
   EXPECT_NEAR(coarse.surface_mean, fine.surface_mean, 0.02 * fine.surface_mean);
+}
+
+// The `--report` estimate (a seeded 5 k of the points, at most 25 k surface samples at 2 cm)
+// against the full measure (every point, 1 cm samples) on a cylinder with known answers: a
+// third of the points 1 cm off, two thirds 4 cm off, on the lower half only (the upper half is
+// invented). And a k-d tree of the points built by the caller gives the same numbers.
+TEST(SurfaceDistance, ReportSamplingMatchesTheExactMeasureWithinItsError) {
+  const std::vector<Mesh> meshes{cylinder_mesh(0.3, 2.0, 64)};
+  PointCloud c = facet_points(0.3, 1.0, 64, 0.01, 10000, 31);
+  const PointCloud far = facet_points(0.3, 1.0, 64, 0.04, 20000, 32);
+  c.positions().insert(c.positions().end(), far.positions().begin(), far.positions().end());
+  const SurfaceDistances exact = surface_distances(meshes, c, {.sample_spacing = 0.01});
+  const SurfaceDistanceOptions report{.sample_spacing = 0.02, .max_samples = 25000, .max_points = 5000, .seed = 3};
+  const SurfaceDistances est = surface_distances(meshes, c, report);
+  EXPECT_EQ(est.points_measured, 5000u);
+  EXPECT_NEAR(exact.points_mean, 0.03, 1e-4);             // (1 + 2 x 4) / 3 cm
+  EXPECT_NEAR(exact.points_near_share, 1.0 / 3.0, 0.005);
+  EXPECT_GT(exact.surface_far_share, 0.4);  // about the upper half (minus a 5 cm rim)
+  EXPECT_LT(exact.surface_far_share, 0.55);
+  // sd of the distances 1.41 cm: standard error 0.02 cm; shares sqrt(p (1 - p) / 5000) = 0.67 %;
+  // the surface's 0.32 % at 25 k samples. Four standard errors each.
+  EXPECT_NEAR(est.points_mean, exact.points_mean, 4 * 0.0141 / std::sqrt(5000.0));
+  EXPECT_NEAR(est.points_near_share, exact.points_near_share, 4 * 0.0067);
+  EXPECT_NEAR(est.surface_far_share, exact.surface_far_share, 4 * 0.0032 + 0.005);
+  EXPECT_NEAR(est.surface_mean, exact.surface_mean, 0.03 * exact.surface_mean);
+  EXPECT_LE(est.samples, 25000u * 102 / 100);
+  const KdTree tree(c.positions());
+  const SurfaceDistances shared = surface_distances(meshes, c, &tree, report);
+  EXPECT_EQ(shared.points_mean, est.points_mean);
+  EXPECT_EQ(shared.surface_far_share, est.surface_far_share);
+  EXPECT_EQ(shared.surface_mean, est.surface_mean);
+  EXPECT_EQ(shared.samples, est.samples);
 }

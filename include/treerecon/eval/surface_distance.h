@@ -46,6 +46,13 @@ struct SurfaceDistances {
 SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud,
                                    const SurfaceDistanceOptions& options = {});
 
+class KdTree;
+// The same, with a k-d tree over the cloud's positions already built (e.g. by the caller for
+// another stage), so it is not built again; null or empty: built here. Its points must be the
+// cloud's (finite) positions: only distances to them are read.
+SurfaceDistances surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud, const KdTree* cloud_tree,
+                                   const SurfaceDistanceOptions& options);
+
 // Per-point distance to the surface (m), same method, for colouring points by error.
 std::vector<float> point_to_surface_distances(const std::vector<Mesh>& meshes, const PointCloud& cloud,
                                               const SurfaceDistanceOptions& options = {});
