@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include "treerecon/cloud/filters.h"
@@ -191,41 +192,48 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   const std::size_t keep_k = options.smooth_k <= k_max ? options.smooth_k : 0;
   std::vector<std::uint32_t> near(n * keep_k);
   std::vector<std::uint32_t> near_count(keep_k > 0 ? n : 0);
-  tree.for_each_knn(k_max, [&](std::uint32_t i, const std::uint32_t* idx, const float* d2, std::size_t m) {
-    for (std::size_t j = 0; j < std::min(m, keep_k); ++j) near[i * keep_k + j] = idx[j];
-    if (keep_k > 0) near_count[i] = static_cast<std::uint32_t>(std::min(m, keep_k));
-    if (m < kMinScale) return;
-    // Running sums of offsets from p_i (in double: thin neighbourhoods far from the origin
-    // keep their small eigenvalues) give every prefix's covariance in one pass.
-    const Eigen::Vector3f& p = pts[i];
-    Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
-    std::size_t used = 0;
-    float best = 0.0f;
-    for (std::size_t k : scales) {
-      const std::size_t mk = std::min(k, m);
-      for (; used < mk; ++used) {
-        const Eigen::Vector3d d = (pts[idx[used]] - p).cast<double>();
-        s1 += d;
-        s2 += d * d.transpose();
+  auto fine_scales = [&] {
+    tree.for_each_knn(k_max, [&](std::uint32_t i, const std::uint32_t* idx, const float* d2, std::size_t m) {
+      for (std::size_t j = 0; j < std::min(m, keep_k); ++j) near[i * keep_k + j] = idx[j];
+      if (keep_k > 0) near_count[i] = static_cast<std::uint32_t>(std::min(m, keep_k));
+      if (m < kMinScale) return;
+      // Running sums of offsets from p_i (in double: thin neighbourhoods far from the origin
+      // keep their small eigenvalues) give every prefix's covariance in one pass.
+      const Eigen::Vector3f& p = pts[i];
+      Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+      std::size_t used = 0;
+      float best = 0.0f;
+      for (std::size_t k : scales) {
+        const std::size_t mk = std::min(k, m);
+        for (; used < mk; ++used) {
+          const Eigen::Vector3d d = (pts[idx[used]] - p).cast<double>();
+          s1 += d;
+          s2 += d * d.transpose();
+        }
+        const double count = static_cast<double>(mk + 1);  // the point itself sits at offset 0
+        const Eigen::Vector3d mean = s1 / count;
+        best = std::max(best, linearity(s2 / count - mean * mean.transpose()));
+        if (mk == m) break;  // larger scales would repeat this neighbourhood
       }
-      const double count = static_cast<double>(mk + 1);  // the point itself sits at offset 0
-      const Eigen::Vector3d mean = s1 / count;
-      best = std::max(best, linearity(s2 / count - mean * mean.transpose()));
-      if (mk == m) break;  // larger scales would repeat this neighbourhood
-    }
-    score[i] = best;
-    radius[i] = std::sqrt(d2[std::min(scales.front(), m) - 1]);
+      score[i] = best;
+      radius[i] = std::sqrt(d2[std::min(scales.front(), m) - 1]);
+    });
+  };
+  // The coarse scale does not depend on the fine one: both at once (each has serial parts).
+  const Aabb3f box = cloud.bounds();
+  const double coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
+  std::vector<float> coarse;
+  tbb::parallel_invoke(fine_scales, [&] {
+    if (coarse_radius > 0) coarse = coarse_linearity(pts, coarse_radius);
   });
   progress.end();
 
   WoodLeafResult r;
   r.classified = true;
   r.spacing = spacing;
-  const Aabb3f box = cloud.bounds();
-  r.coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
+  r.coarse_radius = coarse_radius;
   if (r.coarse_radius > 0) {
-    const std::vector<float> coarse = coarse_linearity(pts, r.coarse_radius);
     // Rescaled so the coarse threshold maps onto the fine one.
     const double gain = options.linearity / options.coarse_linearity;
     for (std::size_t i = 0; i < n; ++i) score[i] = std::max(score[i], static_cast<float>(gain * coarse[i]));
@@ -242,7 +250,23 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   progress.begin("wood/leaf: segments");
   std::vector<bool> candidate(n);
   for (std::size_t i = 0; i < n; ++i) candidate[i] = score[i] > options.linearity;
-  const std::vector<std::int32_t> label = cluster_labels(tree, options.link_spacings * spacing, candidate);
+  // Clustered on a k-d tree of the candidates alone: the same links (candidate pairs within the
+  // link distance) and, candidates keeping their order, the same labels, without visiting the
+  // other points in every neighbourhood.
+  std::vector<std::uint32_t> cand_index;
+  std::vector<Eigen::Vector3f> cand_pts;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!candidate[i]) continue;
+    cand_index.push_back(static_cast<std::uint32_t>(i));
+    cand_pts.push_back(pts[i]);
+  }
+  std::vector<std::int32_t> label(n, -1);
+  if (!cand_pts.empty()) {
+    const KdTree cand_tree(cand_pts);
+    const std::vector<std::int32_t> cand_label =
+        cluster_labels(cand_tree, options.link_spacings * spacing, std::vector<bool>(cand_pts.size(), true));
+    for (std::size_t c = 0; c < cand_index.size(); ++c) label[cand_index[c]] = cand_label[c];
+  }
   std::int32_t segments = 0;
   for (std::int32_t l : label) segments = std::max(segments, l + 1);
   r.segments = static_cast<std::size_t>(segments);
