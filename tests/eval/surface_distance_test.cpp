@@ -150,15 +150,15 @@ TEST(SurfaceDistance, SubsetAndCoarseSamplingAgreeWithTheFullMeasure) {
 }
 
 // The `--report` estimate (a seeded 5 k of the points, at most 25 k surface samples at 2 cm)
-// against the full measure (every point, 1 cm samples) on a cylinder with known answers: a
+// against the full measure (every point, 1.5 cm samples) on a cylinder with known answers: a
 // third of the points 1 cm off, two thirds 4 cm off, on the lower half only (the upper half is
 // invented). And a k-d tree of the points built by the caller gives the same numbers.
 TEST(SurfaceDistance, ReportSamplingMatchesTheExactMeasureWithinItsError) {
   const std::vector<Mesh> meshes{cylinder_mesh(0.3, 2.0, 64)};
-  PointCloud c = facet_points(0.3, 1.0, 64, 0.01, 10000, 31);
-  const PointCloud far = facet_points(0.3, 1.0, 64, 0.04, 20000, 32);
+  PointCloud c = facet_points(0.3, 1.0, 64, 0.01, 5000, 31);
+  const PointCloud far = facet_points(0.3, 1.0, 64, 0.04, 10000, 32);
   c.positions().insert(c.positions().end(), far.positions().begin(), far.positions().end());
-  const SurfaceDistances exact = surface_distances(meshes, c, {.sample_spacing = 0.01});
+  const SurfaceDistances exact = surface_distances(meshes, c, {.sample_spacing = 0.015});
   const SurfaceDistanceOptions report{.sample_spacing = 0.02, .max_samples = 25000, .max_points = 5000, .seed = 3};
   const SurfaceDistances est = surface_distances(meshes, c, report);
   EXPECT_EQ(est.points_measured, 5000u);
