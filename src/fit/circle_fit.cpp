@@ -147,4 +147,67 @@ std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& pts, con
   return f;
 }
 
+namespace {
+
+double mean_abs_residual(const std::vector<Eigen::Vector2d>& pts, const Eigen::Vector2d& c, double r) {
+  double sum = 0;
+  for (const Eigen::Vector2d& p : pts) sum += std::abs((p - c).norm() - r);
+  return sum / static_cast<double>(pts.size());
+}
+
+// Iteratively reweighted Gauss-Newton for the centre alone (Huber weights), with a small
+// Levenberg term: on a very short arc the centre is poorly fixed along the arc's tangent.
+Eigen::Vector2d refine_centre(const std::vector<Eigen::Vector2d>& pts, double r, Eigen::Vector2d c, double huber) {
+  constexpr int kIterations = 30;
+  constexpr double kDamping = 1e-6;
+  for (int it = 0; it < kIterations; ++it) {
+    Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d g = Eigen::Vector2d::Zero();
+    for (const Eigen::Vector2d& p : pts) {
+      const Eigen::Vector2d d = p - c;
+      const double len = d.norm();
+      if (len < 1e-12) continue;
+      const Eigen::Vector2d u = d / len;
+      const double e = len - r;
+      const double w = std::abs(e) <= huber ? 1.0 : huber / std::abs(e);
+      a += w * u * u.transpose();
+      g += w * e * u;
+    }
+    a += kDamping * std::max(a.trace(), 1e-12) * Eigen::Matrix2d::Identity();
+    const Eigen::Vector2d step = a.ldlt().solve(g);
+    if (!step.allFinite()) break;
+    c += step;
+    if (step.norm() < 1e-7 * std::max(r, 1e-3)) break;
+  }
+  return c;
+}
+
+}  // namespace
+
+std::optional<CentreFit> fit_circle_centre(const std::vector<Eigen::Vector2d>& pts, double r, const Eigen::Vector2d& start,
+                                           const Eigen::Vector2d& arc_centre, double huber) {
+  if (pts.size() < 3 || !(r > 0) || !(huber > 0)) return std::nullopt;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : pts) mean += p;
+  mean /= static_cast<double>(pts.size());
+  std::vector<Eigen::Vector2d> starts{start};
+  const Eigen::Vector2d towards = mean - arc_centre;
+  if (towards.norm() > 1e-12) {
+    // The arc's middle lies beyond its points' mean as seen from the free fit's centre; the
+    // circle of radius r touching it there from inside.
+    double arc_r = 0;
+    for (const Eigen::Vector2d& p : pts) arc_r += (p - arc_centre).norm();
+    arc_r /= static_cast<double>(pts.size());
+    starts.push_back(arc_centre + towards.normalized() * (arc_r - r));
+  }
+  std::optional<CentreFit> best;
+  for (const Eigen::Vector2d& s : starts) {
+    const Eigen::Vector2d c = refine_centre(pts, r, s, huber);
+    if (!c.allFinite()) continue;
+    const double res = mean_abs_residual(pts, c, r);
+    if (!best || res < best->residual) best = CentreFit{c, res};
+  }
+  return best;
+}
+
 }  // namespace treerecon

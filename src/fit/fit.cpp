@@ -25,6 +25,10 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // it (issue #15's yardstick, fit/reliable_kept in the report).
 constexpr double kKeptTolerance = 0.10;
 constexpr std::size_t kVerdicts = static_cast<std::size_t>(SweepVerdict::Unsupported) + 1;
+// Circle inliers: within max(spacing, kInlierFloor, kInlierRatio x r) of the circle.
+constexpr double kInlierFloor = 0.003;
+constexpr double kInlierRatio = 0.15;
+constexpr double kMinRadiusSpacings = 2.0;
 
 double median_of(std::vector<double> v) {
   if (v.empty()) return kNaN;
@@ -90,8 +94,11 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   std::vector<Eigen::Vector2d> plane;
   CircleFitOptions co;
   co.ransac_iterations = o.ransac_iterations;
-  co.inlier_distance = std::max(spacing, 0.003);
-  co.inlier_ratio = 0.15;
+  co.inlier_distance = std::max(spacing, kInlierFloor);
+  co.inlier_ratio = kInlierRatio;
+  // The smallest circle the points resolve: kMinRadiusSpacings point spacings, not 2 x the
+  // inlier floor (a 1 cm stem scanned at 2 mm spacing, the labelled sapling, had no circle).
+  co.min_radius_over_threshold = kMinRadiusSpacings * spacing / co.inlier_distance;
   co.min_points = o.min_points;
   co.min_coverage = o.min_coverage;
   co.seed = seed;
@@ -153,6 +160,95 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
   w.inliers.reserve(fit->inlier_indices.size());
   for (const std::uint32_t i : fit->inlier_indices) w.inliers.push_back(plane_origin + plane[i].x() * f.n + plane[i].y() * b);
   return w;
+}
+
+// Nodes whose circle was not kept, onto its arc (FitOptions::recentre_arcs): the circle of the
+// swept radius r fitted to the circle's inliers (centre only, fit_circle_centre) gives a shift in
+// the cutting plane, at most arc_shift x r, taken when it lowers the mean |rho_i - r| of those
+// points. Along each axis the shifts of the nodes that have a say (kept circles: none; these
+// arcs: theirs) are median-smoothed over `window` nodes and interpolated by arc length between
+// them, fading to nothing over `window` nodes beyond the first and last. Slices inside another
+// branch or unsupported by the node's own points say nothing of this node. Returns the count of
+// nodes moved.
+std::size_t recentre_on_arcs(Skeleton& swept, const std::vector<FitSlice>& slices, const std::vector<SliceWork>& work,
+                             const std::vector<Branch>& axes, const FitOptions& o, double spacing) {
+  const std::size_t w = static_cast<std::size_t>(std::max(o.window, 1));
+  std::size_t moved = 0;
+  for (const Branch& axis : axes) {
+    const std::size_t first = axis.parent_branch >= 0 ? 1 : 0;
+    if (axis.nodes.size() <= first) continue;
+    const std::size_t m = axis.nodes.size() - first;
+    auto id_of = [&](std::size_t k) { return axis.nodes[first + k]; };
+    std::vector<double> s(m, 0.0);
+    for (std::size_t k = 1; k < m; ++k) s[k] = s[k - 1] + (swept.node(id_of(k)).position - swept.node(id_of(k - 1)).position).norm();
+    std::vector<Eigen::Vector3d> raw(m, Eigen::Vector3d::Zero());
+    std::vector<std::size_t> known;
+    for (std::size_t k = 0; k < m; ++k) {
+      const std::size_t id = static_cast<std::size_t>(id_of(k));
+      const FitSlice& sl = slices[id];
+      if (!sl.sampled) continue;
+      if (sl.consistent) {
+        known.push_back(k);  // a kept circle: the node is at its centre already
+        continue;
+      }
+      if (sl.verdict == SweepVerdict::InsideBranch || sl.verdict == SweepVerdict::Unsupported) continue;
+      const SliceWork& wk = work[id];
+      const double r = sl.swept_radius;
+      if (wk.inliers.size() < o.min_points || !(r > 0)) continue;
+      known.push_back(k);
+      const Eigen::Vector3d& p = swept.node(static_cast<int>(id)).position;
+      const Eigen::Vector3d n = wk.axis.unitOrthogonal(), b = wk.axis.cross(n);
+      std::vector<Eigen::Vector2d> q;
+      q.reserve(wk.inliers.size());
+      for (const Eigen::Vector3d& x : wk.inliers) q.emplace_back((x - p).dot(n), (x - p).dot(b));
+      const Eigen::Vector3d dc = sl.center - p;
+      const double inlier = std::max(spacing, kInlierFloor);
+      const double huber = std::min(std::max(inlier, kInlierRatio * r), 3.0 * inlier);
+      const std::optional<CentreFit> cf = fit_circle_centre(q, r, Eigen::Vector2d::Zero(), {dc.dot(n), dc.dot(b)}, huber);
+      if (!cf) continue;
+      Eigen::Vector2d c = cf->center;
+      const double limit = o.arc_shift * r;
+      if (c.norm() > limit) c *= limit / c.norm();
+      double before = 0, after = 0;
+      for (const Eigen::Vector2d& x : q) {
+        before += std::abs(x.norm() - r);
+        after += std::abs((x - c).norm() - r);
+      }
+      if (after < before) raw[k] = c.x() * n + c.y() * b;
+    }
+    if (known.empty()) continue;
+    std::vector<Eigen::Vector3d> shift(m, Eigen::Vector3d::Zero());
+    for (std::size_t q = 0; q < known.size(); ++q) {
+      std::vector<double> cx, cy, cz;
+      for (std::size_t j : known) {
+        if ((j > known[q] ? j - known[q] : known[q] - j) > w) continue;
+        cx.push_back(raw[j].x());
+        cy.push_back(raw[j].y());
+        cz.push_back(raw[j].z());
+      }
+      shift[known[q]] = {median_of(cx), median_of(cy), median_of(cz)};
+    }
+    for (std::size_t q = 0; q + 1 < known.size(); ++q) {
+      const std::size_t a = known[q], b = known[q + 1];
+      for (std::size_t k = a + 1; k < b; ++k) {
+        const double u = (s[k] - s[a]) / std::max(s[b] - s[a], 1e-12);
+        shift[k] = (1.0 - u) * shift[a] + u * shift[b];
+      }
+    }
+    const double fade = static_cast<double>(w + 1);
+    for (std::size_t k = 0; k < known.front(); ++k) {
+      shift[k] = std::max(0.0, 1.0 - static_cast<double>(known.front() - k) / fade) * shift[known.front()];
+    }
+    for (std::size_t k = known.back() + 1; k < m; ++k) {
+      shift[k] = std::max(0.0, 1.0 - static_cast<double>(k - known.back()) / fade) * shift[known.back()];
+    }
+    for (std::size_t k = 0; k < m; ++k) {
+      if (shift[k].squaredNorm() == 0.0) continue;
+      swept.node(id_of(k)).position += shift[k];
+      ++moved;
+    }
+  }
+  return moved;
 }
 
 // Edge length in the subtree of every node (the length the node "carries").
@@ -893,6 +989,12 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
     if (!redo.empty()) swept = sweep_radii(local, res.slices, o);
   }
   res.noise = scan_noise(local, res.slices, o);
+  if (o.recenter && o.recentre_arcs) {
+    // Positions only: measuring the axis distances again around the moved axis and sweeping
+    // again moved the radii far where no circle is kept (docs/fit.md, rule 11).
+    auto st = report.stage("fit/arcs");
+    res.stats.arc_recentred = recentre_on_arcs(swept, res.slices, work, axes, o, spacing);
+  }
   // Swept residuals over the same points as the direct ones (the circle's inliers), against the
   // final swept cylinder: |r_i - r_p| with r_i the point's distance to the swept axis (through the
   // node's final position, along the cutting plane's normal) and r_p the swept radius. For a
@@ -1035,6 +1137,7 @@ void report_fit(const FitResult& fit, Report& report) {
   report.set("fit/spacing", fit.spacing);
   report.set("fit/trunk_found", fit.trunk_found);
   report.set("fit/resampled", fit.resampled);
+  report.set("fit/arc_recentred", st.arc_recentred);
   if (std::isfinite(fit.noise)) report.set("fit/noise_m", fit.noise);
   // What the sweeping did with each cross-section (SweepVerdict).
   std::size_t verdicts[kVerdicts] = {};

@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "treerecon/core/random.h"
+#include "treerecon/fit/circle_fit.h"
 #include "treerecon/fit/fit.h"
 #include "treerecon/fit/scan_foliage.h"
 
@@ -147,6 +148,107 @@ TEST(RealData, CentimetreNoiseOnATrunk) {
   const FitResult f = fit(cloud, straight_skeleton(s, 0.1));
   EXPECT_NEAR(middle_radius(f), 0.20, 0.03);
   expect_keeps_what_the_scan_supports(f);
+}
+
+TEST(CircleFit, CentreOfAKnownRadiusFromAShortArc) {
+  // 100 degrees of a 12 cm circle centred at (0.3, -0.2), 3 mm noise, 10 % stray points. The free
+  // fit of so short an arc is unreliable; with the radius known the arc fixes the centre, from
+  // a start 6 cm off towards the arc and from a free fit twice too large.
+  Rng rng(21);
+  const Eigen::Vector2d truth(0.3, -0.2);
+  constexpr double r = 0.12;
+  std::vector<Eigen::Vector2d> pts;
+  for (int i = 0; i < 200; ++i) {
+    const double phi = rng.uniform(-50.0, 50.0) * kPi / 180.0, rho = r + rng.normal(0, 0.003);
+    pts.push_back(truth + rho * Eigen::Vector2d(std::cos(phi), std::sin(phi)));
+  }
+  for (int i = 0; i < 20; ++i) pts.push_back(truth + Eigen::Vector2d(rng.uniform(0.1, 0.25), rng.uniform(-0.1, 0.1)));
+  const Eigen::Vector2d start = truth + Eigen::Vector2d(0.06, 0.0);
+  const Eigen::Vector2d doubled = truth + Eigen::Vector2d(-r, 0.0);  // a 24 cm circle through the arc's middle
+  const std::optional<CentreFit> f = fit_circle_centre(pts, r, start, doubled, 0.005);
+  ASSERT_TRUE(f.has_value());
+  EXPECT_LT((f->center - truth).norm(), 0.006);
+  EXPECT_LT(f->residual, 0.012);
+  // From the free fit's start alone (the node's start far inside on the wrong side).
+  const std::optional<CentreFit> g = fit_circle_centre(pts, r, truth - Eigen::Vector2d(0.1, 0.0), doubled, 0.005);
+  ASSERT_TRUE(g.has_value());
+  EXPECT_LT((g->center - truth).norm(), 0.006);
+  EXPECT_FALSE(fit_circle_centre({{0, 0}, {1, 0}}, r, start, doubled, 0.005).has_value());
+}
+
+// Mean distance of the fitted skeleton's middle 80 % from the true axis (the z axis).
+double middle_axis_offset(const FitResult& fit) {
+  const std::size_t n = fit.skeleton.size();
+  double sum = 0;
+  std::size_t count = 0;
+  for (std::size_t i = n / 10; i < n - n / 10; ++i, ++count) sum += fit.skeleton.node(static_cast<int>(i)).position.head<2>().norm();
+  return sum / static_cast<double>(count);
+}
+
+TEST(RealData, ShortArcOffCentreSkeletonMovesOntoTheTrueAxis) {
+  // A scanner on one side sees 100 degrees of a 12 cm trunk (4-5 of the 16 sectors: no circle is
+  // reliable); the graph skeleton runs 6 cm off the axis, near the scanned side. The model must
+  // end on the true axis with the true radius. (Not the residual table: on so short an arc each
+  // slice's free circle fits its own noise, 2.2 mm against 3.4 mm for the one swept cylinder.)
+  Rng rng(22);
+  Surface s;
+  s.radius = 0.12;
+  s.arc = 100.0 * kPi / 180.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
+  const FitResult f = fit(cloud, straight_skeleton(s, 0.05, 0.06 * towards_scan));
+  EXPECT_NEAR(middle_radius(f), 0.12, 0.018);
+  EXPECT_LT(middle_axis_offset(f), 0.015);
+}
+
+// A trunk whose circles the sweep may not keep (a negative coherence tolerance: every sample is
+// incoherent), as on real crowns where most are rejected, with the skeleton 5 cm off its axis.
+std::pair<FitResult, FitResult> fit_unkept(const Surface& s, std::uint64_t seed) {
+  Rng rng(seed);
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
+  const Skeleton sk = straight_skeleton(s, 0.05, 0.05 * towards_scan);
+  FitOptions o;
+  o.consistency = -1.0;
+  Report report;
+  FitResult on = fit_skeleton(cloud, sk, o, Progress::silent(), report);
+  o.recentre_arcs = false;
+  FitResult off = fit_skeleton(cloud, sk, o, Progress::silent(), report);
+  return {std::move(on), std::move(off)};
+}
+
+TEST(RealData, UnkeptCirclesStillMoveTheAxisOntoTheSurface) {
+  // All round: the points' distances to the off-centre skeleton still give the radius (their
+  // median), and the arcs fitted with it put the axis back on the trunk's: within 1 cm (was
+  // 5 cm), the swept residual within 1.5 x the direct one.
+  Surface s;
+  s.radius = 0.12;
+  const auto [on, off] = fit_unkept(s, 23);
+  EXPECT_EQ(on.stats.consistent, 0u);
+  EXPECT_GT(on.stats.arc_recentred, 0u);
+  EXPECT_EQ(off.stats.arc_recentred, 0u);
+  EXPECT_GT(middle_axis_offset(off), 0.045);
+  EXPECT_LT(middle_axis_offset(on), 0.01);
+  EXPECT_NEAR(middle_radius(on), 0.12, 0.012);
+  EXPECT_LE(on.stats.slice_swept.median, 1.5 * on.stats.slice_direct.median);
+  EXPECT_GT(off.stats.slice_swept.median, 1.5 * off.stats.slice_direct.median);
+}
+
+TEST(RealData, UnkeptOneSidedArcsMoveTheAxisTowardsTheTrueOne) {
+  // 140 degrees seen: the distances to the off-centre skeleton read the radius short (8-9 cm for
+  // 12), so the arcs fitted with it stop short of the true axis, but the model moves towards it
+  // and explains the arcs better (radius and centre together are what the free circle gives,
+  // which here the sweep was not allowed to keep).
+  Surface s;
+  s.radius = 0.12;
+  s.arc = 140.0 * kPi / 180.0;
+  const auto [on, off] = fit_unkept(s, 24);
+  EXPECT_EQ(on.stats.consistent, 0u);
+  EXPECT_LT(middle_axis_offset(on), middle_axis_offset(off) - 0.01);
+  EXPECT_LT(on.stats.slice_swept.median, 0.8 * off.stats.slice_swept.median);
+  EXPECT_GE(middle_radius(on), middle_radius(off));
 }
 
 TEST(ScanFoliage, CardsLieInTheLeafPointsPlanes) {

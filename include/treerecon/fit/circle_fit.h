@@ -46,4 +46,18 @@ std::optional<std::pair<Eigen::Vector2d, double>> circle_through(const Eigen::Ve
 // nullopt when too few points, no candidate satisfies the limits, or the arc is too short.
 std::optional<CircleFit> fit_circle(const std::vector<Eigen::Vector2d>& points, const CircleFitOptions& options = {});
 
+// The centre of a circle of known radius r through `points`: c minimising sum rho(|p_i - c| - r)
+// with Huber's rho of width `huber` (2 parameters; the geometric fit of Chernov 2010 ch. 4 with
+// r held). Where the points are a short arc their radius is unreliable but the arc still says
+// where the surface is (issue #15). Gauss-Newton / iteratively reweighted from two starts, the
+// given `start` and the circle of radius r tangent inside the arc's middle as seen from
+// `arc_centre` (the free fit's centre); the one with the lower mean |rho_i - r| wins.
+struct CentreFit {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double residual = 0.0;  // mean |rho_i - r| over all the points
+};
+std::optional<CentreFit> fit_circle_centre(const std::vector<Eigen::Vector2d>& points, double radius,
+                                           const Eigen::Vector2d& start, const Eigen::Vector2d& arc_centre,
+                                           double huber);
+
 }  // namespace treerecon

@@ -11,7 +11,9 @@
 //     interpolated, free ends tapered, axes without samples given the pipe-model radius; nodes
 //     moved onto the centre line through the circle centres; then the nodes whose branch
 //     direction (a chord over 2 r) differs from the skeleton edge by > 10 degrees are sampled
-//     again normal to the branch and the sweep re-run (docs/fit.md has the formulas).
+//     again normal to the branch and the sweep re-run; finally the nodes whose circle was not
+//     kept move onto its arc (the centre of the circle of the swept radius through its points;
+//     docs/fit.md has the formulas).
 //  3. residuals per slice, branch and tree, for the direct and the swept radii.
 #include <cstdint>
 #include <limits>
@@ -70,6 +72,12 @@ struct FitOptions {
   // distance, not the median: on a one-sided arc the skeleton runs near the scanned side.
   double circle_support = 2.0;
   double support_margin = 0.01;
+  // A cross-section whose circle was not kept (a short arc reads too large a radius, foliage
+  // around it) still says where the surface is: the node moves to the centre of the circle of
+  // its swept radius r fitted to that circle's points (fit_circle_centre), at most arc_shift x r,
+  // the moves median-smoothed and interpolated along the axis (issue #15).
+  bool recentre_arcs = true;
+  double arc_shift = 1.0;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)
@@ -129,6 +137,7 @@ struct FitStats {
   // Slices with a reliable circle (reliable_circle()), and of those the ones whose swept radius
   // is within 10 % of the measured one.
   std::size_t reliable = 0, reliable_kept = 0;
+  std::size_t arc_recentred = 0;  // nodes moved onto the arc of a circle that was not kept
   double seconds_sampling = 0, seconds_sweeping = 0;
 };
 
