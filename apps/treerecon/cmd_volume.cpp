@@ -21,7 +21,7 @@ namespace {
 struct VolumeArgs {
   std::string input, output, mask_out, preview, glsl, mesh;
   double height = 10.0;
-  std::string primitive = "cylinder";
+  std::string primitive = "loft";
   std::string step = "radius";
   std::string edges = "fit";
   double blend = -1;
@@ -34,10 +34,11 @@ struct VolumeArgs {
 };
 
 PrimitiveKind parse_kind(const std::string& s) {
+  if (s == "loft") return PrimitiveKind::Loft;
   if (s == "cylinder") return PrimitiveKind::Cylinder;
   if (s == "sphere") return PrimitiveKind::Sphere;
   if (s == "box") return PrimitiveKind::Box;
-  throw InputError("--primitive", "must be cylinder, sphere or box, not '" + s + "'");
+  throw InputError("--primitive", "must be loft, cylinder, sphere or box, not '" + s + "'");
 }
 
 double parse_step(const std::string& s) {
@@ -68,7 +69,7 @@ const bool registered = register_command(
       sub.add_option("--height", a->height, "Tree height in metres (the silhouette height maps to it)")
           ->check(CLI::PositiveNumber)
           ->default_val(10.0);
-      sub.add_option("--primitive", a->primitive, "cylinder, sphere or box")->default_val("cylinder");
+      sub.add_option("--primitive", a->primitive, "loft (steps joined linearly), cylinder, sphere or box")->default_val("loft");
       sub.add_option("--step", a->step, "'radius' (the smaller radius) or a fixed step in pixels")->default_val("radius");
       sub.add_option("--edges", a->edges,
                      "Row radii reach: 'fit' (the edges that maximise the front IoU) or 'outer' (the outermost pixels)")

@@ -52,6 +52,23 @@ inline double primitive_sdf(double c, double a, double ym, double hh, double x, 
   }
 }
 
+// One loft segment's distance bound: the circle (centre c + sc t, radius a + sa t, t = height
+// above ylo) at the query's height clamped to [ylo, yhi], combined with the caps as in
+// sdCappedCylinder. The lateral term's gradient is at most sqrt(1 + (|sc| + |sa|)^2) = 1 / inv_l
+// (d/dy of the centre and radius), so scaling by inv_l keeps |grad| <= 1; above and below the
+// piece the lateral term does not depend on y, so the two terms' gradients are orthogonal where
+// both are positive and the Euclidean combination stays 1-Lipschitz. Zero exactly on the
+// frustum's surface; underestimates the distance on steep sides by at most the factor inv_l.
+inline double loft_sdf(double c, double a, double sc, double sa, double inv_l, double ylo, double yhi, double ym, double hh,
+                       double x, double y, double z) {
+  const double t = std::clamp(y, ylo, yhi) - ylo;
+  const double dx = x - (c + sc * t);
+  const double qx = (std::sqrt(dx * dx + z * z) - (a + sa * t)) * inv_l;
+  const double qy = std::abs(y - ym) - hh;
+  const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0);
+  return std::min(std::max(qx, qy), 0.0) + std::sqrt(ox * ox + oy * oy);
+}
+
 // The range of |t| for t in [lo, hi].
 inline void abs_range(double lo, double hi, double& amin, double& amax) {
   amin = lo > 0 ? lo : (hi < 0 ? -hi : 0.0);
@@ -130,6 +147,7 @@ inline decltype(auto) dispatch_kind(PrimitiveKind kind, F&& f) {
     case PrimitiveKind::Sphere: return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Sphere>{});
     case PrimitiveKind::Box: return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Box>{});
     case PrimitiveKind::Cylinder: break;
+    case PrimitiveKind::Loft: break;  // handled by the callers (loft_sdf)
   }
   return f(std::integral_constant<PrimitiveKind, PrimitiveKind::Cylinder>{});
 }
@@ -140,6 +158,7 @@ std::string to_string(PrimitiveKind kind) {
     case PrimitiveKind::Cylinder: return "cylinder";
     case PrimitiveKind::Sphere: return "sphere";
     case PrimitiveKind::Box: return "box";
+    case PrimitiveKind::Loft: return "loft";
   }
   return "cylinder";
 }
@@ -163,6 +182,10 @@ void Volume::prepare(const std::string& where) {
       throw InputError(where, at + "non-finite value");
     if (!(p.y1 > p.y0)) throw InputError(where, at + "y1 must be above y0");
     if (!(p.left + p.right > 0)) throw InputError(where, at + "left + right (the width) must be > 0");
+    if (kind_ == PrimitiveKind::Loft && (std::isnan(p.left_top) != std::isnan(p.right_top) ||
+                                        (!std::isnan(p.left_top) && (!std::isfinite(p.left_top) || !std::isfinite(p.right_top) ||
+                                                                     !(p.left_top + p.right_top > 0)))))
+      throw InputError(where, at + "left_top and right_top: both finite with left_top + right_top > 0, or neither");
     if (i > 0 && p.y0 < primitives_[i - 1].y1 - 1e-9 * std::max(1.0, std::abs(p.y0)))
       throw InputError(where, at + "overlaps the primitive below (primitives go up in height)");
     Derived d;
@@ -177,8 +200,33 @@ void Volume::prepare(const std::string& where) {
       d.ylo = p.y0;
       d.yhi = p.y1;
     }
-    derived_.push_back(d);
+    if (kind_ != PrimitiveKind::Loft) derived_.push_back(d);  // the loft's pieces follow
   }
+  if (kind_ == PrimitiveKind::Loft) {
+    for (const LoftSegment& s : loft_segments()) {
+      Derived d;
+      const double h = s.y1 - s.y0;
+      d.c = s.c0;
+      d.a = s.a0;
+      d.sc = (s.c1 - s.c0) / h;
+      d.sa = (s.a1 - s.a0) / h;
+      d.inv_l = 1.0 / std::sqrt(1.0 + (std::abs(d.sc) + std::abs(d.sa)) * (std::abs(d.sc) + std::abs(d.sa)));
+      d.ylo = s.y0;
+      d.yhi = s.y1;
+      d.ym = 0.5 * (s.y0 + s.y1);
+      d.hh = 0.5 * h;
+      derived_.push_back(d);
+    }
+  }
+  // Radial reach from the axis (a loft piece's |c| + a is convex in height: its ends bound it).
+  const auto reach_of = [&](const Derived& d) {
+    if (kind_ == PrimitiveKind::Box) return std::abs(d.c) + d.a * std::sqrt(2.0);
+    const double h = d.yhi - d.ylo;
+    const double r0 = std::abs(d.c) + d.a;
+    return kind_ == PrimitiveKind::Loft ? std::max(r0, std::abs(d.c + d.sc * h) + d.a + d.sa * h) : r0;
+  };
+  inv_l_min_ = 1.0;
+  for (const auto& d : derived_) inv_l_min_ = std::min(inv_l_min_, d.inv_l);
   // Blocks with the prefix maximum of yhi (monotone, for the binary search) and the suffix
   // minimum of ylo (so a scan can stop once everything further is too far above or below).
   blocks_.clear();
@@ -188,17 +236,13 @@ void Volume::prepare(const std::string& where) {
     for (std::size_t i = blk.first; i < blk.last; ++i) {
       blk.ylo = std::min(blk.ylo, derived_[i].ylo);
       blk.yhi = std::max(blk.yhi, derived_[i].yhi);
-      const double reach = kind_ == PrimitiveKind::Box ? std::abs(derived_[i].c) + derived_[i].a * std::sqrt(2.0)
-                                                       : std::abs(derived_[i].c) + derived_[i].a;
-      blk.reach = std::max(blk.reach, reach);
+      blk.reach = std::max(blk.reach, reach_of(derived_[i]));
     }
     blocks_.push_back(blk);
   }
   const std::size_t n = derived_.size();
   reach_of_.resize(n);
-  for (std::size_t i = 0; i < n; ++i)
-    reach_of_[i] = kind_ == PrimitiveKind::Box ? std::abs(derived_[i].c) + derived_[i].a * std::sqrt(2.0)
-                                               : std::abs(derived_[i].c) + derived_[i].a;
+  for (std::size_t i = 0; i < n; ++i) reach_of_[i] = reach_of(derived_[i]);
   yhi_prefix_.assign(n, 0);
   ylo_suffix_.assign(n, 0);
   for (std::size_t i = 0; i < n; ++i) yhi_prefix_[i] = i == 0 ? derived_[i].yhi : std::max(yhi_prefix_[i - 1], derived_[i].yhi);
@@ -274,7 +318,21 @@ void Volume::build_grid() {
                            g.u0 + u1 * h + eps, g.y0 + y0 * h - eps, g.y0 + y1 * h + eps};
     lo.resize(from.size());
     double t1 = kInf, t2 = kInf;
-    dispatch_kind(kind_, [&](auto kt) {
+    if (kind_ == PrimitiveKind::Loft) {
+      // A loft piece is 1-Lipschitz (in x, |z|, y): its value at the box centre, plus or minus
+      // the half diagonal, bounds it over the box.
+      const double cx = 0.5 * (box[0] + box[1]), cu = 0.5 * (box[2] + box[3]), cy = 0.5 * (box[4] + box[5]);
+      const double hd = 0.5 * std::sqrt((box[1] - box[0]) * (box[1] - box[0]) + (box[3] - box[2]) * (box[3] - box[2]) +
+                                        (box[5] - box[4]) * (box[5] - box[4])) + eps;
+      for (std::size_t j = 0; j < from.size(); ++j) {
+        const Derived& q = derived_[from[j]];
+        const double v = loft_sdf(q.c, q.a, q.sc, q.sa, q.inv_l, q.ylo, q.yhi, q.ym, q.hh, cx, cy, cu);
+        lo[j] = v - hd;
+        const double hi = v + hd;
+        t2 = std::min(t2, std::max(t1, hi));
+        t1 = std::min(t1, hi);
+      }
+    } else dispatch_kind(kind_, [&](auto kt) {
       for (std::size_t j = 0; j < from.size(); ++j) {
         const Derived& q = derived_[from[j]];
         double hi;
@@ -343,6 +401,16 @@ void Volume::build_grid() {
   grid_ = std::move(g);
 }
 
+std::vector<LoftSegment> Volume::loft_segments() const {
+  std::vector<LoftSegment> out;
+  if (kind_ != PrimitiveKind::Loft) return out;
+  for (const auto& p : primitives_) {
+    const double lt = std::isnan(p.left_top) ? p.left : p.left_top, rt = std::isnan(p.right_top) ? p.right : p.right_top;
+    out.push_back({p.y0, p.y1, 0.5 * (p.right - p.left), 0.5 * (p.right + p.left), 0.5 * (rt - lt), 0.5 * (rt + lt)});
+  }
+  return out;
+}
+
 std::vector<std::array<double, 4>> Volume::waves() const {
   std::vector<std::array<double, 4>> out;
   for (const auto& w : waves_) out.push_back({w.kx, w.ky, w.kz, w.phase});
@@ -351,6 +419,7 @@ std::vector<std::array<double, 4>> Volume::waves() const {
 
 double Volume::primitive_distance(std::size_t i, double x, double y, double z) const {
   const Derived& d = derived_[i];
+  if (kind_ == PrimitiveKind::Loft) return loft_sdf(d.c, d.a, d.sc, d.sa, d.inv_l, d.ylo, d.yhi, d.ym, d.hh, x, y, z);
   return dispatch_kind(kind_, [&](auto k) { return primitive_sdf<decltype(k)::value>(d.c, d.a, d.ym, d.hh, x, y, z); });
 }
 
@@ -368,7 +437,7 @@ double Volume::scan_distance(double x, double y, double z) const {
   const auto visit = [&](std::size_t i) {
     const Derived& d = derived_[i];
     const double gy = std::max({d.ylo - y, y - d.yhi, 0.0});
-    const double gr = std::max(rho - reach_of_[i], 0.0);
+    const double gr = std::max(rho - reach_of_[i], 0.0) * d.inv_l;  // loft: its lateral term is scaled
     const double lb2 = gy * gy + gr * gr;
     if (lb2 > 0) {
       const double t = threshold();
@@ -453,6 +522,11 @@ double Volume::raw_distance(double x, double y, double z) const {
     const auto distance_of = [](double key) { return key > 0 ? std::sqrt(key) : std::min(key, 0.0) + 0.0; };
     d1 = distance_of(k1);
     d2 = distance_of(k2);
+  } else if (kind_ == PrimitiveKind::Loft) {
+    for (; i < last; ++i) {
+      const Derived& q = derived_[i];
+      take(loft_sdf(q.c, q.a, q.sc, q.sa, q.inv_l, q.ylo, q.yhi, q.ym, q.hh, x, y, z), d1, d2);
+    }
   } else {
     dispatch_kind(kind_, [&](auto k) {
       for (; i < last; ++i) take(primitive_sdf<decltype(k)::value>(g.c[i], g.a[i], g.ym[i], g.hh[i], x, y, z), d1, d2);
@@ -520,16 +594,20 @@ Eigen::Vector3d Volume::gradient(const Eigen::Vector3d& p, double h) const {
 double Volume::bound_distance(const Eigen::Vector3d& p) const {
   const double rho = std::hypot(p.x(), p.z());
   const double gy = std::max({ylo_ - p.y(), p.y() - yhi_, 0.0});
-  const double gr = std::max(rho - reach_, 0.0);
+  const double gr = std::max(rho - reach_, 0.0) * inv_l_min_;
   return (std::sqrt(gy * gy + gr * gr) - 0.25 * blend_) / lip_;
 }
 
 Aabb3d Volume::bounds() const {
   double l = 0, r = 0, a = 0;
   for (const auto& d : derived_) {
-    l = std::max(l, d.a - d.c);
-    r = std::max(r, d.a + d.c);
-    a = std::max(a, kind_ == PrimitiveKind::Box ? d.a : d.a);
+    const double h = d.yhi - d.ylo;
+    for (const double t : {0.0, h}) {  // a loft piece's extremes are at its ends (others: sc = sa = 0)
+      const double c = d.c + d.sc * t, ad = d.a + d.sa * t;
+      l = std::max(l, ad - c);
+      r = std::max(r, ad + c);
+      a = std::max(a, ad);
+    }
   }
   const double g = 0.25 * blend_;  // the smooth minimum grows the union by at most k / 4
   return Aabb3d(Eigen::Vector3d(-l - g, ylo_ - g, -a - g), Eigen::Vector3d(r + g, yhi_ + g, a + g));
@@ -556,7 +634,14 @@ nlohmann::json Volume::to_json() const {
   j["silhouette_complete"] = silhouette_complete;
   j["cut_sides"] = cut_sides;
   nlohmann::json prims = nlohmann::json::array();
-  for (const auto& p : primitives_) prims.push_back({{"y0", p.y0}, {"y1", p.y1}, {"left", p.left}, {"right", p.right}});
+  for (const auto& p : primitives_) {
+    nlohmann::json q = {{"y0", p.y0}, {"y1", p.y1}, {"left", p.left}, {"right", p.right}};
+    if (kind_ == PrimitiveKind::Loft && !std::isnan(p.left_top)) {
+      q["left_top"] = p.left_top;
+      q["right_top"] = p.right_top;
+    }
+    prims.push_back(std::move(q));
+  }
   j["primitives"] = std::move(prims);
   return j;
 }
@@ -583,7 +668,8 @@ Volume Volume::from_json(const nlohmann::json& j, const std::string& source) {
     if (k == "cylinder") kind = PrimitiveKind::Cylinder;
     else if (k == "sphere") kind = PrimitiveKind::Sphere;
     else if (k == "box") kind = PrimitiveKind::Box;
-    else throw InputError(source, "/primitive: must be cylinder, sphere or box");
+    else if (k == "loft") kind = PrimitiveKind::Loft;
+    else throw InputError(source, "/primitive: must be loft, cylinder, sphere or box");
   }
   const double blend = get_number(j, "blend", "/", source);
   Asymmetry asym{1, 0.0};
@@ -602,8 +688,13 @@ Volume Volume::from_json(const nlohmann::json& j, const std::string& source) {
   for (std::size_t i = 0; i < arr.size(); ++i) {
     const std::string at = "/primitives/" + std::to_string(i) + "/";
     if (!arr[i].is_object()) throw InputError(source, at + ": not an object");
-    prims.push_back({get_number(arr[i], "y0", at, source), get_number(arr[i], "y1", at, source),
-                     get_number(arr[i], "left", at, source), get_number(arr[i], "right", at, source)});
+    VolumePrimitive q{get_number(arr[i], "y0", at, source), get_number(arr[i], "y1", at, source),
+                      get_number(arr[i], "left", at, source), get_number(arr[i], "right", at, source)};
+    if (arr[i].contains("left_top") || arr[i].contains("right_top")) {
+      q.left_top = get_number(arr[i], "left_top", at, source);
+      q.right_top = get_number(arr[i], "right_top", at, source);
+    }
+    prims.push_back(q);
   }
   Volume v(std::move(prims), kind, blend, asym, source);
   if (j.contains("marker")) {

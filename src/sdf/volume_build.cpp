@@ -3,6 +3,8 @@
 #include <cmath>
 #include <optional>
 
+#include <Eigen/Sparse>
+
 #include "treerecon/core/error.h"
 #include "treerecon/sdf/volume.h"
 
@@ -17,6 +19,81 @@ double median(std::vector<double> v) {
   const double hi = *mid;
   const double lo = *std::max_element(v.begin(), mid);
   return 0.5 * (lo + hi);
+}
+// Loft knots at the steps' boundaries (heights Y_0 < ... < Y_n), one value per knot and side,
+// linear between knots, fitted to every row's edge by least squares (the stack's medians per
+// step are the L1 fit of a step function; a continuous piecewise-linear profile is fitted in L2,
+// which has a linear solution) with a small penalty on the change of slope at each knot (in
+// pixels, the slope change times the mean neighbouring piece length), so a ragged row profile
+// does not become a saw of thin ridges. Pentadiagonal normal equations, sparse Cholesky (LDLT).
+constexpr double kLoftBendWeight = 0.5;     // per knot, relative to one row's squared error
+constexpr double kLoftAnchorWeight = 1e-6;  // ties each knot to its step's median (conditioning)
+template <class EdgeL, class EdgeR>
+void fit_loft(std::vector<VolumePrimitive>& prims, const std::vector<std::pair<int, int>>& step_rows, const EdgeL& L,
+              const EdgeR& R, double root_row, double scale, double min_r) {
+  const int n = static_cast<int>(prims.size());
+  if (n == 0) return;
+  std::vector<double> Y(static_cast<std::size_t>(n) + 1);  // knot heights, px above the root edge
+  Y[0] = 0;
+  for (int j = 0; j < n; ++j) Y[static_cast<std::size_t>(j) + 1] = root_row - step_rows[static_cast<std::size_t>(j)].second;
+  const auto solve = [&](const auto& E, const auto& median_of) {
+    std::vector<Eigen::Triplet<double>> t;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(n + 1);
+    for (int j = 0; j < n; ++j) {
+      const auto [lo, hi] = step_rows[static_cast<std::size_t>(j)];
+      const double y0 = Y[static_cast<std::size_t>(j)], h = Y[static_cast<std::size_t>(j) + 1] - y0;
+      for (int y = lo; y >= hi; --y) {
+        const double w = (root_row - (y + 0.5) - y0) / h;  // the row's centre, 0..1 along the piece
+        const double e = E(y);
+        t.emplace_back(j, j, (1 - w) * (1 - w));
+        t.emplace_back(j, j + 1, (1 - w) * w);
+        t.emplace_back(j + 1, j, (1 - w) * w);
+        t.emplace_back(j + 1, j + 1, w * w);
+        b[j] += (1 - w) * e;
+        b[j + 1] += w * e;
+      }
+    }
+    for (int k = 1; k < n; ++k) {
+      const double h0 = Y[static_cast<std::size_t>(k)] - Y[static_cast<std::size_t>(k) - 1],
+                   h1 = Y[static_cast<std::size_t>(k) + 1] - Y[static_cast<std::size_t>(k)], hm = 0.5 * (h0 + h1);
+      const int idx[3] = {k - 1, k, k + 1};
+      const double c[3] = {hm / h0, -(hm / h0 + hm / h1), hm / h1};
+      for (int u = 0; u < 3; ++u)
+        for (int v = 0; v < 3; ++v) t.emplace_back(idx[u], idx[v], kLoftBendWeight * c[u] * c[v]);
+    }
+    for (int k = 0; k <= n; ++k) {
+      t.emplace_back(k, k, kLoftAnchorWeight);
+      b[k] += kLoftAnchorWeight * median_of(std::min(k, n - 1));
+    }
+    Eigen::SparseMatrix<double> A(n + 1, n + 1);
+    A.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(A);
+    Eigen::VectorXd v = ldlt.solve(b);
+    if (ldlt.info() != Eigen::Success || !v.allFinite()) {  // cannot happen with the anchor; keep the steps
+      for (int k = 0; k <= n; ++k) v[k] = median_of(std::min(k, n - 1));
+    }
+    return v;
+  };
+  const Eigen::VectorXd l = solve(L, [&](int j) { return prims[static_cast<std::size_t>(j)].left / scale; });
+  const Eigen::VectorXd r = solve(R, [&](int j) { return prims[static_cast<std::size_t>(j)].right / scale; });
+  std::vector<double> kl(static_cast<std::size_t>(n) + 1), kr(static_cast<std::size_t>(n) + 1);
+  for (int k = 0; k <= n; ++k) {
+    double a = l[k], c = r[k];
+    if (a + c < min_r) {  // the same floor as the steps: a knot is never thinner than min_r
+      const double d = 0.5 * (min_r - (a + c));
+      a += d;
+      c += d;
+    }
+    kl[static_cast<std::size_t>(k)] = a * scale;
+    kr[static_cast<std::size_t>(k)] = c * scale;
+  }
+  for (int j = 0; j < n; ++j) {
+    auto& p = prims[static_cast<std::size_t>(j)];
+    p.left = kl[static_cast<std::size_t>(j)];
+    p.right = kr[static_cast<std::size_t>(j)];
+    p.left_top = kl[static_cast<std::size_t>(j) + 1];
+    p.right_top = kr[static_cast<std::size_t>(j) + 1];
+  }
 }
 }  // namespace
 
@@ -194,6 +271,7 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
   // Walk up the axis. Each step's radii are the medians of its rows (least absolute area error).
   std::vector<VolumePrimitive> prims;
   std::vector<double> steps;
+  std::vector<std::pair<int, int>> step_rows;  // per step: its lowest and highest image row
   const double min_r = 0.25;  // px: keeps a primitive where the silhouette is entirely one side
   for (int y = a.bottom; y >= a.top;) {
     int n = 0;
@@ -232,12 +310,16 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
     p.right = r * scale;
     prims.push_back(p);
     steps.push_back(p.y1 - p.y0);
+    step_rows.emplace_back(y, y_end);
     y = y_end - 1;
   }
   // Keep y0 exactly equal to the previous y1 (no gaps from rounding).
   for (std::size_t i = 1; i < prims.size(); ++i) prims[i].y0 = prims[i - 1].y1;
+  if (options.kind == PrimitiveKind::Loft) fit_loft(prims, step_rows, L, R, root_row, scale, min_r);
   double blend = options.blend_m;
-  if (blend < 0) blend = median(steps);  // smooths the staircase; measured to keep the front IoU
+  // A stack: the median step height smooths the staircase's inner corners (measured to keep the
+  // front IoU). A loft has no staircase, and a smooth minimum would bulge at its seams.
+  if (blend < 0) blend = options.kind == PrimitiveKind::Loft ? 0.0 : median(steps);
   Volume v(std::move(prims), options.kind, blend, options.asymmetry, source);
   v.scale_m_per_px = scale;
   v.marker_height = (root_row - a.marker_row) * scale;

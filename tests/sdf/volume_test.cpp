@@ -58,7 +58,7 @@ TEST(Volume, DefaultConstructedIsEmptyNotUndefined) {
 }
 
 TEST(Volume, SignInsideAndOutside) {
-  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box}) {
+  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box, PrimitiveKind::Loft}) {
     const Volume v(stack(100), kind, 0.05, {3, 0.15});
     EXPECT_LT(v.distance({0, 0.05, 0}), 0) << to_string(kind);
     EXPECT_LT(v.distance({0, 6.0, 0}), 0) << to_string(kind);
@@ -69,7 +69,7 @@ TEST(Volume, SignInsideAndOutside) {
 }
 
 TEST(Volume, LipschitzBoundAndSmoothnessBySampling) {
-  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box}) {
+  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box, PrimitiveKind::Loft}) {
     for (double amp : {0.0, 0.3}) {
       const Volume v(stack(100), kind, 0.08, {11, amp});
       Rng rng(5);
@@ -229,14 +229,16 @@ TEST(Volume, GlslHasTheShadertoyEntryAndAllPrimitives) {
 
 TEST(Volume, GlslCompilesAsShadertoyWouldWrapIt) {
   if (std::system("command -v glslangValidator >/dev/null 2>&1") != 0) GTEST_SKIP() << "glslangValidator absent";
-  const Volume v(stack(50), PrimitiveKind::Cylinder, 0.05, {1, 0.2});
-  const auto dir = test::temp_dir();
-  const auto path = dir / "volume.frag";
-  std::ofstream(path) << "#version 300 es\nprecision highp float;\nuniform vec3 iResolution;\nuniform float iTime;\n"
-                         "uniform vec4 iMouse;\nout vec4 outColor;\n"
-                      << volume_to_glsl(v) << "\nvoid main() { mainImage(outColor, gl_FragCoord.xy); }\n";
-  const std::string cmd = "glslangValidator " + path.string() + " > " + (dir / "log.txt").string() + " 2>&1";
-  EXPECT_EQ(std::system(cmd.c_str()), 0) << "see " << (dir / "log.txt").string();
+  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Loft}) {
+    const Volume v(stack(50), kind, 0.05, {1, 0.2});
+    const auto dir = test::temp_dir();
+    const auto path = dir / "volume.frag";
+    std::ofstream(path) << "#version 300 es\nprecision highp float;\nuniform vec3 iResolution;\nuniform float iTime;\n"
+                           "uniform vec4 iMouse;\nout vec4 outColor;\n"
+                        << volume_to_glsl(v) << "\nvoid main() { mainImage(outColor, gl_FragCoord.xy); }\n";
+    const std::string cmd = "glslangValidator " + path.string() + " > " + (dir / "log.txt").string() + " 2>&1";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << to_string(kind) << ": see " << (dir / "log.txt").string();
+  }
 }
 
 TEST(Volume, MeshIsClosedAndHasTheRightVolume) {

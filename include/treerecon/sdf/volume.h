@@ -16,9 +16,17 @@
 // which is order independent and keeps the bound; an optional seeded disturbance thins the
 // volume away from the z = 0 plane to break the rotational symmetry without changing the front
 // silhouette. The result is a distance bound: |f(a) - f(b)| <= |a - b|.
+//
+// The loft (the default kind, `loft`) joins the steps instead of stacking them: a primitive's
+// `left`/`right` are its values at y0 and `left_top`/`right_top` at y1, linear in between (a
+// lofted surface through the rows; build_volume fits the knots to the rows, continuous from one
+// primitive to the next), so neither the volume nor what grows in it shows the stack's horizontal
+// layers. Pieces meet with equal caps, so they are joined by the plain minimum (blend 0 by
+// default: the smooth minimum of two abutting pieces bulges by k / 4 at every seam).
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -31,13 +39,21 @@
 
 namespace treerecon {
 
-enum class PrimitiveKind : std::uint8_t { Cylinder, Sphere, Box };
+enum class PrimitiveKind : std::uint8_t { Cylinder, Sphere, Box, Loft };
 std::string to_string(PrimitiveKind kind);
+
+// One piece of a loft: centre and radius at its bottom (y0) and top (y1), linear in between.
+struct LoftSegment {
+  double y0 = 0, y1 = 0;
+  double c0 = 0, a0 = 0, c1 = 0, a1 = 0;
+};
 
 struct VolumePrimitive {
   double y0 = 0, y1 = 0;       // metres, y0 < y1
   double left = 0, right = 0;  // metres from the axis to the row's edges (towards -X / +X), left + right > 0;
                                // one may be < 0: a row beside the axis (a leaning trunk, a stem)
+  // Loft only: the edges at y1 (NaN: the same as at y0). Other kinds ignore them.
+  double left_top = std::numeric_limits<double>::quiet_NaN(), right_top = std::numeric_limits<double>::quiet_NaN();
 };
 
 // Where the volume came from (informative; kept in VOLUME.json).
@@ -85,6 +101,8 @@ class Volume {
   PrimitiveKind kind() const noexcept { return kind_; }
   double blend() const noexcept { return blend_; }
   const Asymmetry& asymmetry() const noexcept { return asymmetry_; }
+  // The loft's pieces (empty for the other kinds), one per primitive.
+  std::vector<LoftSegment> loft_segments() const;
   // The Lipschitz constant the raw field is divided by (1 without asymmetry).
   double lipschitz_scale() const noexcept { return lip_; }
   // The disturbance's plane waves (kx, ky, kz, phase) and the |z| cap, for the shader export.
@@ -128,6 +146,9 @@ class Volume {
   // Derived per primitive: centre x, radius, mid height, half height.
   struct Derived {
     double c, a, ym, hh, ylo, yhi;  // ylo/yhi: the primitive's vertical extent
+    // Loft: c and a are at ylo and change by sc, sa per metre up to yhi; inv_l = 1 / sqrt(1 +
+    // (|sc| + |sa|)^2) scales the lateral distance to keep the bound. Other kinds: 0, 0, 1.
+    double sc = 0, sa = 0, inv_l = 1;
   };
   std::vector<Derived> derived_;
   // Blocks of consecutive primitives with their vertical extent and radial reach from the axis.
@@ -138,6 +159,7 @@ class Volume {
   std::vector<Block> blocks_;
   std::vector<double> yhi_prefix_, ylo_suffix_, reach_of_;  // per primitive
   double reach_ = 0, ylo_ = 0, yhi_ = 0;
+  double inv_l_min_ = 1;  // the smallest inv_l (a loft's steepest piece), for bound_distance
   // Disturbance: plane waves.
   struct Wave {
     double kx, ky, kz, phase;
@@ -174,9 +196,9 @@ enum class EdgeRule {
 struct VolumeOptions {
   double height_m = 10.0;
   EdgeRule edges = EdgeRule::Fit;
-  PrimitiveKind kind = PrimitiveKind::Cylinder;
+  PrimitiveKind kind = PrimitiveKind::Loft;
   double step_px = 0;         // 0 = "radius": the smaller radius (split where the edge moves)
-  double blend_m = -1;        // < 0: automatic, the median step height
+  double blend_m = -1;        // < 0: automatic, the median step height (0 for the loft)
   Asymmetry asymmetry{1, 0.0};  // off unless asked for
   double edge_tolerance = 0.04;  // radius mode: a step ends when an edge moves > this * radius (>= 1 px)
 };
