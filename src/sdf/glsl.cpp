@@ -45,12 +45,14 @@ std::string volume_to_glsl(const Volume& v) {
     o << (i + 1 < n ? ",\n" : "\n");
   }
   o << ");\n";
-  o << "const vec4 Q[" << (loft ? n : 1) << "] = vec4[" << (loft ? n : 1) << "](\n";
-  for (std::size_t i = 0; i < (loft ? n : 1); ++i) {
-    o << "  vec4(" << (loft ? f(segs[i].c1) : "0.0") << ", " << (loft ? f(segs[i].a1) : "0.0") << ", 0.0, 0.0)"
-      << (i + 1 < (loft ? n : 1) ? ",\n" : "\n");
+  if (loft) {
+    o << "const vec4 Q[N] = vec4[N](\n";
+    for (std::size_t i = 0; i < n; ++i)
+      o << "  vec4(" << f(segs[i].c1) << ", " << f(segs[i].a1) << ", 0.0, 0.0)" << (i + 1 < n ? ",\n" : "\n");
+    o << ");\n";
+  } else {
+    o << "const vec4 Q[1] = vec4[1](vec4(0.0));  // loft only\n";
   }
-  o << ");\n";
   const Aabb3d b = v.bounds();
   o << "const vec3 BMIN = vec3(" << f(b.min().x()) << ", " << f(b.min().y()) << ", " << f(b.min().z()) << ");\n";
   o << "const vec3 BMAX = vec3(" << f(b.max().x()) << ", " << f(b.max().y()) << ", " << f(b.max().z()) << ");\n";

@@ -20,79 +20,104 @@ double median(std::vector<double> v) {
   const double lo = *std::max_element(v.begin(), mid);
   return 0.5 * (lo + hi);
 }
-// Loft knots at the steps' boundaries (heights Y_0 < ... < Y_n), one value per knot and side,
-// linear between knots, fitted to every row's edge by least squares (the stack's medians per
-// step are the L1 fit of a step function; a continuous piecewise-linear profile is fitted in L2,
-// which has a linear solution) with a small penalty on the change of slope at each knot (in
-// pixels, the slope change times the mean neighbouring piece length), so a ragged row profile
-// does not become a saw of thin ridges. Pentadiagonal normal equations, sparse Cholesky (LDLT).
-constexpr double kLoftBendWeight = 0.5;     // per knot, relative to one row's squared error
-constexpr double kLoftAnchorWeight = 1e-6;  // ties each knot to its step's median (conditioning)
+// Loft knots at the step boundaries, one value per knot and side, linear between knots, fitted
+// to every row's edge by least squares (the stack's medians per step are the L1 fit of a step
+// function; a continuous piecewise-linear profile is fitted in L2, which has a linear solution)
+// with a small penalty on the change of slope at each knot (in pixels: the slope change times
+// the mean neighbouring piece length), so a ragged row profile does not become a saw of thin
+// ridges. Where a side's step medians jump by more than kLoftBreakFraction of the half width (and
+// kLoftBreakPx), the silhouette itself steps (a limb starts, a run beyond a sky gap is taken):
+// that knot is split in two, the profile keeps the step there, and nowhere else. Sparse normal
+// equations (banded), Eigen's LDLT.
+constexpr double kLoftBendWeight = 0.5;      // per knot, relative to one row's squared error
+constexpr double kLoftAnchorWeight = 1e-6;   // ties each knot to its step's median (conditioning)
+constexpr double kLoftBreakFraction = 0.25;  // of the larger neighbouring half width
+constexpr double kLoftBreakPx = 3.0;
 template <class EdgeL, class EdgeR>
 void fit_loft(std::vector<VolumePrimitive>& prims, const std::vector<std::pair<int, int>>& step_rows, const EdgeL& L,
               const EdgeR& R, double root_row, double scale, double min_r) {
   const int n = static_cast<int>(prims.size());
   if (n == 0) return;
-  std::vector<double> Y(static_cast<std::size_t>(n) + 1);  // knot heights, px above the root edge
+  const auto at = [](int i) { return static_cast<std::size_t>(i); };
+  std::vector<double> Y(at(n) + 1);  // knot heights, px above the root edge
   Y[0] = 0;
-  for (int j = 0; j < n; ++j) Y[static_cast<std::size_t>(j) + 1] = root_row - step_rows[static_cast<std::size_t>(j)].second;
+  for (int j = 0; j < n; ++j) Y[at(j) + 1] = root_row - step_rows[at(j)].second;
+  std::vector<double> half(at(n));
+  for (int j = 0; j < n; ++j) half[at(j)] = 0.5 * (prims[at(j)].left + prims[at(j)].right) / scale;
+  // Returns per piece the fitted value at its bottom and top.
   const auto solve = [&](const auto& E, const auto& median_of) {
-    std::vector<Eigen::Triplet<double>> t;
-    Eigen::VectorXd b = Eigen::VectorXd::Zero(n + 1);
+    std::vector<int> B(at(n)), T(at(n));
+    std::vector<bool> shared(at(n), false);  // piece j's bottom is piece j-1's top
+    int m = 0;
     for (int j = 0; j < n; ++j) {
-      const auto [lo, hi] = step_rows[static_cast<std::size_t>(j)];
-      const double y0 = Y[static_cast<std::size_t>(j)], h = Y[static_cast<std::size_t>(j) + 1] - y0;
+      if (j > 0) {
+        const double jump = std::abs(median_of(j) - median_of(j - 1));
+        shared[at(j)] = jump <= std::max(kLoftBreakPx, kLoftBreakFraction * std::max(half[at(j)], half[at(j) - 1]));
+      }
+      B[at(j)] = shared[at(j)] ? T[at(j) - 1] : m++;
+      T[at(j)] = m++;
+    }
+    std::vector<Eigen::Triplet<double>> t;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(m);
+    std::vector<double> anchor(at(m), 0.0);
+    for (int j = 0; j < n; ++j) {
+      const auto [lo, hi] = step_rows[at(j)];
+      const int kb = B[at(j)], kt = T[at(j)];
+      anchor[at(kb)] = anchor[at(kt)] = median_of(j);
+      const double y0 = Y[at(j)], h = Y[at(j) + 1] - y0;
       for (int y = lo; y >= hi; --y) {
         const double w = (root_row - (y + 0.5) - y0) / h;  // the row's centre, 0..1 along the piece
         const double e = E(y);
-        t.emplace_back(j, j, (1 - w) * (1 - w));
-        t.emplace_back(j, j + 1, (1 - w) * w);
-        t.emplace_back(j + 1, j, (1 - w) * w);
-        t.emplace_back(j + 1, j + 1, w * w);
-        b[j] += (1 - w) * e;
-        b[j + 1] += w * e;
+        t.emplace_back(kb, kb, (1 - w) * (1 - w));
+        t.emplace_back(kb, kt, (1 - w) * w);
+        t.emplace_back(kt, kb, (1 - w) * w);
+        t.emplace_back(kt, kt, w * w);
+        b[kb] += (1 - w) * e;
+        b[kt] += w * e;
       }
     }
-    for (int k = 1; k < n; ++k) {
-      const double h0 = Y[static_cast<std::size_t>(k)] - Y[static_cast<std::size_t>(k) - 1],
-                   h1 = Y[static_cast<std::size_t>(k) + 1] - Y[static_cast<std::size_t>(k)], hm = 0.5 * (h0 + h1);
-      const int idx[3] = {k - 1, k, k + 1};
+    for (int j = 1; j < n; ++j) {
+      if (!shared[at(j)]) continue;
+      const double h0 = Y[at(j)] - Y[at(j) - 1], h1 = Y[at(j) + 1] - Y[at(j)], hm = 0.5 * (h0 + h1);
+      const int idx[3] = {B[at(j) - 1], B[at(j)], T[at(j)]};
       const double c[3] = {hm / h0, -(hm / h0 + hm / h1), hm / h1};
       for (int u = 0; u < 3; ++u)
         for (int v = 0; v < 3; ++v) t.emplace_back(idx[u], idx[v], kLoftBendWeight * c[u] * c[v]);
     }
-    for (int k = 0; k <= n; ++k) {
+    for (int k = 0; k < m; ++k) {
       t.emplace_back(k, k, kLoftAnchorWeight);
-      b[k] += kLoftAnchorWeight * median_of(std::min(k, n - 1));
+      b[k] += kLoftAnchorWeight * anchor[at(k)];
     }
-    Eigen::SparseMatrix<double> A(n + 1, n + 1);
+    Eigen::SparseMatrix<double> A(m, m);
     A.setFromTriplets(t.begin(), t.end());
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(A);
     Eigen::VectorXd v = ldlt.solve(b);
     if (ldlt.info() != Eigen::Success || !v.allFinite()) {  // cannot happen with the anchor; keep the steps
-      for (int k = 0; k <= n; ++k) v[k] = median_of(std::min(k, n - 1));
+      for (int k = 0; k < m; ++k) v[k] = anchor[at(k)];
     }
-    return v;
+    std::vector<std::pair<double, double>> out(at(n));
+    for (int j = 0; j < n; ++j) out[at(j)] = {v[B[at(j)]], v[T[at(j)]]};
+    return out;
   };
-  const Eigen::VectorXd l = solve(L, [&](int j) { return prims[static_cast<std::size_t>(j)].left / scale; });
-  const Eigen::VectorXd r = solve(R, [&](int j) { return prims[static_cast<std::size_t>(j)].right / scale; });
-  std::vector<double> kl(static_cast<std::size_t>(n) + 1), kr(static_cast<std::size_t>(n) + 1);
-  for (int k = 0; k <= n; ++k) {
-    double a = l[k], c = r[k];
-    if (a + c < min_r) {  // the same floor as the steps: a knot is never thinner than min_r
+  const auto l = solve(L, [&](int j) { return prims[at(j)].left / scale; });
+  const auto r = solve(R, [&](int j) { return prims[at(j)].right / scale; });
+  const auto floor_width = [&](double& a, double& c) {  // the steps' floor: never thinner than min_r
+    if (a + c < min_r) {
       const double d = 0.5 * (min_r - (a + c));
       a += d;
       c += d;
     }
-    kl[static_cast<std::size_t>(k)] = a * scale;
-    kr[static_cast<std::size_t>(k)] = c * scale;
-  }
+  };
   for (int j = 0; j < n; ++j) {
-    auto& p = prims[static_cast<std::size_t>(j)];
-    p.left = kl[static_cast<std::size_t>(j)];
-    p.right = kr[static_cast<std::size_t>(j)];
-    p.left_top = kl[static_cast<std::size_t>(j) + 1];
-    p.right_top = kr[static_cast<std::size_t>(j) + 1];
+    auto [lb, lt] = l[at(j)];
+    auto [rb, rt] = r[at(j)];
+    floor_width(lb, rb);
+    floor_width(lt, rt);
+    auto& p = prims[at(j)];
+    p.left = lb * scale;
+    p.right = rb * scale;
+    p.left_top = lt * scale;
+    p.right_top = rt * scale;
   }
 }
 }  // namespace

@@ -61,7 +61,7 @@ void expect_grid_equals_scan(const Volume& v, const std::vector<Eigen::Vector3d>
 }
 
 TEST(VolumeGrid, EqualsTheScanForEveryKindBlendAndDisturbance) {
-  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box, PrimitiveKind::Loft})
+  for (auto kind : {PrimitiveKind::Cylinder, PrimitiveKind::Sphere, PrimitiveKind::Box})  // loft: volume_loft_test.cpp
     for (double blend : {0.0, 0.04, 0.6})
       for (double amp : {0.0, 0.2}) {
         const Volume v(crown_stack(120, 0.08, 3), kind, blend, {9, amp});

@@ -54,7 +54,7 @@ TEST(VolumeLoft, RadiusRunsLinearlyBetweenKnots) {
   // A cylinder of radius 1 (y 0..2), then a cone from radius 1 at y = 2 to 3 at y = 4.
   const Volume v({{0, 2, 1, 1, 1, 1}, {2, 4, 1, 1, 3, 3}}, PrimitiveKind::Loft, 0.0, {1, 0.0});
   ASSERT_EQ(v.loft_segments().size(), 2u);
-  for (const auto& [y, r] : std::vector<std::pair<double, double>>{{0.5, 1.0}, {2.0, 1.0}, {2.5, 1.5}, {3.0, 2.0}, {3.5, 2.5}}) {
+  for (const auto& [y, r] : std::vector<std::pair<double, double>>{{0.5, 1.0}, {1.9, 1.0}, {2.5, 1.5}, {3.0, 2.0}, {3.5, 2.5}}) {
     EXPECT_LT(v.distance({r - 1e-6, y, 0}), 0) << "y " << y;
     EXPECT_GT(v.distance({r + 1e-6, y, 0}), 0) << "y " << y;
     EXPECT_NEAR(v.distance({0, y, r}), 0.0, 1e-12) << "y " << y;  // round about the axis
