@@ -3,6 +3,8 @@
 #include <cmath>
 #include <optional>
 
+#include <Eigen/Sparse>
+
 #include "treerecon/core/error.h"
 #include "treerecon/sdf/volume.h"
 
@@ -17,6 +19,106 @@ double median(std::vector<double> v) {
   const double hi = *mid;
   const double lo = *std::max_element(v.begin(), mid);
   return 0.5 * (lo + hi);
+}
+// Loft knots at the step boundaries, one value per knot and side, linear between knots, fitted
+// to every row's edge by least squares (the stack's medians per step are the L1 fit of a step
+// function; a continuous piecewise-linear profile is fitted in L2, which has a linear solution)
+// with a small penalty on the change of slope at each knot (in pixels: the slope change times
+// the mean neighbouring piece length), so a ragged row profile does not become a saw of thin
+// ridges. Where a side's step medians jump by more than kLoftBreakFraction of the half width (and
+// kLoftBreakPx), the silhouette itself steps (a limb starts, a run beyond a sky gap is taken):
+// that knot is split in two, the profile keeps the step there, and nowhere else. Sparse normal
+// equations (banded), Eigen's LDLT.
+constexpr double kLoftBendWeight = 0.5;      // per knot, relative to one row's squared error
+constexpr double kLoftAnchorWeight = 1e-6;   // ties each knot to its step's median (conditioning)
+constexpr double kLoftBreakFraction = 0.25;  // of the larger neighbouring half width
+constexpr double kLoftBreakPx = 3.0;
+template <class EdgeL, class EdgeR>
+void fit_loft(std::vector<VolumePrimitive>& prims, const std::vector<std::pair<int, int>>& step_rows, const EdgeL& L,
+              const EdgeR& R, double root_row, double scale, double min_r) {
+  const int n = static_cast<int>(prims.size());
+  if (n == 0) return;
+  const auto at = [](int i) { return static_cast<std::size_t>(i); };
+  std::vector<double> Y(at(n) + 1);  // knot heights, px above the root edge
+  Y[0] = 0;
+  for (int j = 0; j < n; ++j) Y[at(j) + 1] = root_row - step_rows[at(j)].second;
+  std::vector<double> half(at(n));
+  for (int j = 0; j < n; ++j) half[at(j)] = 0.5 * (prims[at(j)].left + prims[at(j)].right) / scale;
+  // Returns per piece the fitted value at its bottom and top.
+  const auto solve = [&](const auto& E, const auto& median_of) {
+    std::vector<int> B(at(n)), T(at(n));
+    std::vector<bool> shared(at(n), false);  // piece j's bottom is piece j-1's top
+    int m = 0;
+    for (int j = 0; j < n; ++j) {
+      if (j > 0) {
+        const double jump = std::abs(median_of(j) - median_of(j - 1));
+        shared[at(j)] = jump <= std::max(kLoftBreakPx, kLoftBreakFraction * std::max(half[at(j)], half[at(j) - 1]));
+      }
+      B[at(j)] = shared[at(j)] ? T[at(j) - 1] : m++;
+      T[at(j)] = m++;
+    }
+    std::vector<Eigen::Triplet<double>> t;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(m);
+    std::vector<double> anchor(at(m), 0.0);
+    for (int j = 0; j < n; ++j) {
+      const auto [lo, hi] = step_rows[at(j)];
+      const int kb = B[at(j)], kt = T[at(j)];
+      anchor[at(kb)] = anchor[at(kt)] = median_of(j);
+      const double y0 = Y[at(j)], h = Y[at(j) + 1] - y0;
+      for (int y = lo; y >= hi; --y) {
+        const double w = (root_row - (y + 0.5) - y0) / h;  // the row's centre, 0..1 along the piece
+        const double e = E(y);
+        t.emplace_back(kb, kb, (1 - w) * (1 - w));
+        t.emplace_back(kb, kt, (1 - w) * w);
+        t.emplace_back(kt, kb, (1 - w) * w);
+        t.emplace_back(kt, kt, w * w);
+        b[kb] += (1 - w) * e;
+        b[kt] += w * e;
+      }
+    }
+    for (int j = 1; j < n; ++j) {
+      if (!shared[at(j)]) continue;
+      const double h0 = Y[at(j)] - Y[at(j) - 1], h1 = Y[at(j) + 1] - Y[at(j)], hm = 0.5 * (h0 + h1);
+      const int idx[3] = {B[at(j) - 1], B[at(j)], T[at(j)]};
+      const double c[3] = {hm / h0, -(hm / h0 + hm / h1), hm / h1};
+      for (int u = 0; u < 3; ++u)
+        for (int v = 0; v < 3; ++v) t.emplace_back(idx[u], idx[v], kLoftBendWeight * c[u] * c[v]);
+    }
+    for (int k = 0; k < m; ++k) {
+      t.emplace_back(k, k, kLoftAnchorWeight);
+      b[k] += kLoftAnchorWeight * anchor[at(k)];
+    }
+    Eigen::SparseMatrix<double> A(m, m);
+    A.setFromTriplets(t.begin(), t.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(A);
+    Eigen::VectorXd v = ldlt.solve(b);
+    if (ldlt.info() != Eigen::Success || !v.allFinite()) {  // cannot happen with the anchor; keep the steps
+      for (int k = 0; k < m; ++k) v[k] = anchor[at(k)];
+    }
+    std::vector<std::pair<double, double>> out(at(n));
+    for (int j = 0; j < n; ++j) out[at(j)] = {v[B[at(j)]], v[T[at(j)]]};
+    return out;
+  };
+  const auto l = solve(L, [&](int j) { return prims[at(j)].left / scale; });
+  const auto r = solve(R, [&](int j) { return prims[at(j)].right / scale; });
+  const auto floor_width = [&](double& a, double& c) {  // the steps' floor: never thinner than min_r
+    if (a + c < min_r) {
+      const double d = 0.5 * (min_r - (a + c));
+      a += d;
+      c += d;
+    }
+  };
+  for (int j = 0; j < n; ++j) {
+    auto [lb, lt] = l[at(j)];
+    auto [rb, rt] = r[at(j)];
+    floor_width(lb, rb);
+    floor_width(lt, rt);
+    auto& p = prims[at(j)];
+    p.left = lb * scale;
+    p.right = rb * scale;
+    p.left_top = lt * scale;
+    p.right_top = rt * scale;
+  }
 }
 }  // namespace
 
@@ -194,6 +296,7 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
   // Walk up the axis. Each step's radii are the medians of its rows (least absolute area error).
   std::vector<VolumePrimitive> prims;
   std::vector<double> steps;
+  std::vector<std::pair<int, int>> step_rows;  // per step: its lowest and highest image row
   const double min_r = 0.25;  // px: keeps a primitive where the silhouette is entirely one side
   for (int y = a.bottom; y >= a.top;) {
     int n = 0;
@@ -232,12 +335,16 @@ Volume build_volume(const Mask& mask, const VolumeOptions& options, const std::s
     p.right = r * scale;
     prims.push_back(p);
     steps.push_back(p.y1 - p.y0);
+    step_rows.emplace_back(y, y_end);
     y = y_end - 1;
   }
   // Keep y0 exactly equal to the previous y1 (no gaps from rounding).
   for (std::size_t i = 1; i < prims.size(); ++i) prims[i].y0 = prims[i - 1].y1;
+  if (options.kind == PrimitiveKind::Loft) fit_loft(prims, step_rows, L, R, root_row, scale, min_r);
   double blend = options.blend_m;
-  if (blend < 0) blend = median(steps);  // smooths the staircase; measured to keep the front IoU
+  // A stack: the median step height smooths the staircase's inner corners (measured to keep the
+  // front IoU). A loft has no staircase, and a smooth minimum would bulge at its seams.
+  if (blend < 0) blend = options.kind == PrimitiveKind::Loft ? 0.0 : median(steps);
   Volume v(std::move(prims), options.kind, blend, options.asymmetry, source);
   v.scale_m_per_px = scale;
   v.marker_height = (root_row - a.marker_row) * scale;
