@@ -153,7 +153,9 @@ TEST(VolumeLoft, GridEqualsScanAndTheBoundHolds) {
         ASSERT_NEAR(v.distance(a), v.distance_reference(a), 1e-12) << a.transpose();
         const Eigen::Vector3d c = a + (i % 2 ? 1e-3 : 1.0) * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
         ASSERT_LE(std::abs(v.distance(a) - v.distance(c)), (a - c).norm() * (1 + 1e-9) + 1e-12);
-        if (v.distance(a) > 0) EXPECT_LE(v.bound_distance(a), v.distance(a) + 1e-12);  // the ray-clipping bound
+        if (v.distance(a) > 0) {
+          EXPECT_LE(v.bound_distance(a), v.distance(a) + 1e-12);  // the ray-clipping bound
+        }
       }
       EXPECT_LT(v.distance({0, 0.05, 0}), 0);
       EXPECT_GT(v.distance({0, y + 0.5, 0}), 0);
