@@ -1,6 +1,8 @@
 // Silhouettes: drawn masks with known radii, bad inputs, synthetic and real photos.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <filesystem>
 #include <fstream>
 
@@ -61,13 +63,22 @@ TEST(Mask, DrawnRadiiRecoveredWithinAPixel) {
   EXPECT_NEAR(v.scale_m_per_px, s, 1e-12);
   EXPECT_NEAR(v.height(), 10.0, 1e-9);
   EXPECT_NEAR(v.trunk_radius(), 5 * s, 1 * s);
+  // Loft pieces run linearly from their bottom edges (left, right) to their top edges
+  // (left_top, right_top; NaN for a cylinder row): compare the edges at the piece's middle, on
+  // pieces that do not reach a step in the drawing.
+  int checked = 0;
   for (const auto& p : v.primitives()) {
-    const double ym = 0.5 * (p.y0 + p.y1) / s;  // pixels above the root
-    if (std::abs(ym - 50) < 3 || std::abs(ym - 140) < 3) continue;  // near a step in the drawing
+    const double y0 = p.y0 / s, y1 = p.y1 / s, ym = 0.5 * (y0 + y1);  // pixels above the root
+    bool step = false;
+    for (double at : {50.0, 140.0}) step = step || (at > y0 - 3 && at < y1 + 3);
+    if (step) continue;
+    const double lt = std::isnan(p.left_top) ? p.left : p.left_top, rt = std::isnan(p.right_top) ? p.right : p.right_top;
     const double l = ym > 140 ? 20 : ym > 50 ? 40 : 5, rr = ym > 140 ? 30 : ym > 50 ? 25 : 5;
-    EXPECT_NEAR(p.left / s, l, 1.0) << "at " << ym << " px";
-    EXPECT_NEAR(p.right / s, rr, 1.0) << "at " << ym << " px";
+    EXPECT_NEAR(0.5 * (p.left + lt) / s, l, 1.0) << "at " << ym << " px";
+    EXPECT_NEAR(0.5 * (p.right + rt) / s, rr, 1.0) << "at " << ym << " px";
+    ++checked;
   }
+  EXPECT_GE(checked, 3);
 }
 
 // Rows with sky between the crown and an outlying run: the fitted edge keeps a run only when it

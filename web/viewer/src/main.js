@@ -251,6 +251,16 @@ function volumeShader(glsl) {
 // vertical gap bounds each one's distance from below and grows away from p.y; walking out from
 // the primitive at p.y until the gap exceeds the second-nearest distance finds the same two
 // nearest primitives as sdf()'s full loop, hence the same value.
+// The vertical gap between p.y and primitive q: a lower bound of its distance. q is
+// vec4(c, a, y_mid, half_height), or vec4(c0, a0, y0, y1) for a loft piece (glsl.h); both sorted
+// by height, so P[i].z orders them.
+float gapY(vec4 q, float y) {
+#if KIND == 3
+  return max(q.z - y, y - q.w);
+#else
+  return abs(y - q.z) - q.w;
+#endif
+}
 float sdfStack(vec3 p) {
 #if KIND == 1
   return sdf(p);
@@ -259,15 +269,13 @@ float sdfStack(vec3 p) {
   while (lo < hi) { int mid = (lo + hi + 1) / 2; if (P[mid].z <= p.y) lo = mid; else hi = mid - 1; }
   float d1 = 1e20, d2 = 1e20;
   for (int i = lo; i < N; ++i) {
-    vec4 q = P[i];
-    if (abs(p.y - q.z) - q.w > d2) break;
-    float d = prim(q, p);
+    if (gapY(P[i], p.y) > d2) break;
+    float d = prim(i, p);
     if (d < d1) { d2 = d1; d1 = d; } else if (d < d2) { d2 = d; }
   }
   for (int i = lo - 1; i >= 0; --i) {
-    vec4 q = P[i];
-    if (abs(p.y - q.z) - q.w > d2) break;
-    float d = prim(q, p);
+    if (gapY(P[i], p.y) > d2) break;
+    float d = prim(i, p);
     if (d < d1) { d2 = d1; d1 = d; } else if (d < d2) { d2 = d; }
   }
   float f = N > 1 ? smin(d1, d2, BLEND) : d1;
