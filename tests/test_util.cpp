@@ -7,14 +7,12 @@
 
 namespace treerecon::test {
 
-namespace {
 std::string slurp(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
 }
-}  // namespace
 
 CliResult run_cli(const std::string& args) { return run_program(TREERECON_CLI, args); }
 

@@ -32,6 +32,9 @@ inline std::filesystem::path temp_dir() {
   return dir;
 }
 
+// A whole file's bytes ("" when it cannot be read).
+std::string slurp(const std::filesystem::path& p);
+
 struct CliResult {
   int exit_code = -1;
   std::string out;

@@ -165,13 +165,8 @@ void run_batch(const BatchArgs& a, Context& ctx) {
   if (a.merge) {
     auto s = ctx.report.stage("summary");
     const std::string summary = (out / "summary.csv").string();
-    write_batch_summary(summary, out.string(), manifest.jobs);
-    std::size_t missing = 0, failed = 0;
-    for (const BatchJob& j : manifest.jobs) {
-      const auto st = read_batch_job_status((out / j.id / "status.json").string());
-      if (!st) ++missing;
-      else if (st->state != "done") ++failed;
-    }
+    const BatchSummaryCounts c = write_batch_summary(summary, out.string(), manifest.jobs);
+    const std::size_t missing = c.missing, failed = c.not_done;
     ctx.report.set("jobs/total", manifest.jobs.size());
     ctx.report.set("jobs/missing", missing);
     ctx.report.set("jobs/failed", failed);
@@ -189,7 +184,7 @@ void run_batch(const BatchArgs& a, Context& ctx) {
   const std::vector<BatchJob> jobs = batch_shard(manifest.jobs, shard_index, shard_count);
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   if (ec) throw IoError("/proc/self/exe", ec.message());
-  std::vector<PlannedJob> todo;
+  std::vector<PlannedJob> pending;
   std::size_t skipped = 0;
   std::string engine;
   {
@@ -210,7 +205,7 @@ void run_batch(const BatchArgs& a, Context& ctx) {
         ++skipped;
         continue;
       }
-      todo.push_back(std::move(p));
+      pending.push_back(std::move(p));
     }
   }
 
@@ -224,11 +219,11 @@ void run_batch(const BatchArgs& a, Context& ctx) {
       std::chrono::steady_clock::time_point start;
     };
     std::map<pid_t, Running> running;
-    ctx.progress.begin("batch: " + std::to_string(todo.size()) + " jobs (" + std::to_string(skipped) + " up to date)", todo.size());
+    ctx.progress.begin("batch: " + std::to_string(pending.size()) + " jobs (" + std::to_string(skipped) + " up to date)", pending.size());
     std::size_t finished = 0;
-    while (finished < todo.size()) {
-      while (running.size() < workers && started < todo.size()) {
-        PlannedJob& p = todo[started];
+    while (finished < pending.size()) {
+      while (running.size() < workers && started < pending.size()) {
+        PlannedJob& p = pending[started];
         const fs::path dir = out / p.job.id;
         fs::create_directories(dir, ec);
         if (ec) throw IoError(dir.string(), "cannot create the folder: " + ec.message());
@@ -255,7 +250,7 @@ void run_batch(const BatchArgs& a, Context& ctx) {
       }
       const auto it = running.find(pid);
       if (it == running.end()) continue;
-      const PlannedJob& p = todo[it->second.index];
+      const PlannedJob& p = pending[it->second.index];
       const fs::path dir = out / p.job.id;
       BatchJobStatus st;
       st.id = p.job.id;
@@ -278,8 +273,10 @@ void run_batch(const BatchArgs& a, Context& ctx) {
         // 1 and 2 are treerecon's own verdicts (bad input, internal error): the same input fails
         // the same way. Anything else (127: could not start) is run again next time.
         st.state = st.exit_code == 0 ? "done" : st.exit_code == 1 || st.exit_code == 2 ? "failed" : "crashed";
-        st.error = last_error_line(dir / "log.txt");
-        if (st.error.empty() && st.exit_code != 0) st.error = "exit code " + std::to_string(st.exit_code);
+        if (st.exit_code != 0) {
+          st.error = last_error_line(dir / "log.txt");
+          if (st.error.empty()) st.error = "exit code " + std::to_string(st.exit_code);
+        }
       }
       if (st.state == "done") {
         for (const std::string& o : p.outputs) {
@@ -308,14 +305,11 @@ void run_batch(const BatchArgs& a, Context& ctx) {
       (out / (shard_count == 1 ? std::string("summary.csv")
                                : "summary-" + std::to_string(shard_index) + "-of-" + std::to_string(shard_count) + ".csv"))
           .string();
+  std::size_t not_done = 0;
   {
     auto s = ctx.report.stage("summary");
-    write_batch_summary(summary, out.string(), jobs);
-  }
-  std::size_t not_done = 0;
-  for (const BatchJob& j : jobs) {
-    const auto st = read_batch_job_status((out / j.id / "status.json").string());
-    not_done += !st || st->state != "done";
+    const BatchSummaryCounts c = write_batch_summary(summary, out.string(), jobs);
+    not_done = c.not_done + c.missing;
   }
   const std::size_t ran = done + failed + killed;
   ctx.report.set("jobs/total", manifest.jobs.size());

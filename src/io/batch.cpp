@@ -359,7 +359,8 @@ std::string number(double v, int digits) {
 
 }  // namespace
 
-void write_batch_summary(const std::string& path, const std::string& root, const std::vector<BatchJob>& jobs) {
+BatchSummaryCounts write_batch_summary(const std::string& path, const std::string& root, const std::vector<BatchJob>& jobs) {
+  BatchSummaryCounts counts;
   std::ostringstream csv;
   csv << "id,kind,input,state,exit_code,seconds,cpu_seconds,peak_rss_mb,mesh";
   for (const auto& q : kTreeQuantities) csv << ',' << q;
@@ -367,6 +368,7 @@ void write_batch_summary(const std::string& path, const std::string& root, const
   for (const BatchJob& job : jobs) {
     const fs::path dir = fs::path(root) / job.id;
     const std::optional<BatchJobStatus> s = read_batch_job_status((dir / "status.json").string());
+    ++(!s ? counts.missing : s->state == "done" ? counts.done : counts.not_done);
     csv << csv_field(job.id) << ',' << batch_job_kind_name(job.kind) << ',' << csv_field(job.input) << ','
         << (s ? s->state : "missing") << ',';
     std::map<std::string, std::string> tree;
@@ -389,6 +391,7 @@ void write_batch_summary(const std::string& path, const std::string& root, const
     csv << ',' << (s ? csv_field(s->error) : "") << '\n';
   }
   write_file_atomically(path, [&](std::ostream& out) { out << csv.str(); });
+  return counts;
 }
 
 }  // namespace treerecon

@@ -9,7 +9,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <thread>
 
 #include "test_util.h"
@@ -19,13 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::run_cli;
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using test::slurp;
 
 // A small stem: a vertical cylinder of `radius` with a ring of points every 2 cm, 1.2 m tall.
 void write_stem(const fs::path& p, double radius) {
@@ -151,24 +144,30 @@ TEST(BatchCli, ShardsThenMergeCoverEveryJob) {
   EXPECT_NE(r.err.find("is not I/N"), std::string::npos) << r.err;
 }
 
+// `exe batch MANIFEST -o OUT --jobs 1` in the background (output to LOG), returned once its first
+// job (a) has finished, or after two minutes.
+pid_t start_batch_until_first_job(const fs::path& exe, const Fixture& f, const fs::path& out, const fs::path& log) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string e = exe.string(), m = f.manifest.string(), o = out.string(), l = log.string();
+    std::freopen(l.c_str(), "w", stderr);
+    std::freopen(l.c_str(), "a", stdout);
+    ::execl(e.c_str(), e.c_str(), "batch", m.c_str(), "-o", o.c_str(), "--jobs", "1", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (pid > 0 && !fs::exists(out / "a" / "status.json") && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return pid;
+}
+
 TEST(BatchCli, KilledBatchResumesAndRedoesOnlyUnfinishedJobs) {
   const Fixture f = make_batch(false);
   const fs::path out = f.dir / "out";
-  const std::string cli = TREERECON_CLI;
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const std::string m = f.manifest.string(), o = out.string(), log = (f.dir / "killed.log").string();
-    std::freopen(log.c_str(), "w", stderr);
-    std::freopen(log.c_str(), "a", stdout);
-    ::execl(cli.c_str(), cli.c_str(), "batch", m.c_str(), "-o", o.c_str(), "--jobs", "1", static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
   // Kill the batch (SIGKILL: no clean-up) as soon as its first job has finished.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (!fs::exists(out / "a" / "status.json") && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
+  const pid_t pid = start_batch_until_first_job(TREERECON_CLI, f, out, f.dir / "killed.log");
+  ASSERT_GE(pid, 0);
   ::kill(pid, SIGKILL);
   int status = 0;
   ::waitpid(pid, &status, 0);
@@ -196,20 +195,8 @@ TEST(BatchCli, ExecutableReplacedDuringTheBatch) {
   const fs::path cli = fs::path(TREERECON_CLI);
   fs::copy_file(cli, bin / "treerecon");
   fs::copy_file(cli.parent_path() / "treerecon-full", bin / "treerecon-full");
-  const pid_t pid = ::fork();
+  const pid_t pid = start_batch_until_first_job(bin / "treerecon", f, out, f.dir / "batch.log");
   ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const std::string exe = (bin / "treerecon").string(), m = f.manifest.string(), o = out.string();
-    const std::string log = (f.dir / "batch.log").string();
-    std::freopen(log.c_str(), "w", stderr);
-    std::freopen(log.c_str(), "a", stdout);
-    ::execl(exe.c_str(), exe.c_str(), "batch", m.c_str(), "-o", o.c_str(), "--jobs", "1", static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (!fs::exists(out / "a" / "status.json") && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
   fs::remove(bin / "treerecon");
   fs::copy_file(cli, bin / "treerecon");
   int status = 0;

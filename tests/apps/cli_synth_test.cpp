@@ -14,11 +14,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::run_cli;
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), {});
-}
+using test::slurp;
 
 nlohmann::json json_file(const fs::path& p) {
   std::ifstream in(p);

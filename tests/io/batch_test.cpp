@@ -180,7 +180,10 @@ TEST(BatchStatus, RoundTripAndSummary) {
   a.input = "/data/t1.las";
   b.id = "t2";
   b.input = "/data/t,2.las";
-  write_batch_summary((d / "summary.csv").string(), d.string(), {a, b});
+  const BatchSummaryCounts counts = write_batch_summary((d / "summary.csv").string(), d.string(), {a, b});
+  EXPECT_EQ(counts.done, 1u);
+  EXPECT_EQ(counts.not_done, 0u);
+  EXPECT_EQ(counts.missing, 1u);
   std::ifstream in(d / "summary.csv");
   std::string header, row1, row2;
   std::getline(in, header);

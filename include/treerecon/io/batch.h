@@ -79,7 +79,12 @@ std::optional<BatchJobStatus> read_batch_job_status(const std::string& path);
 // The summary of a batch, one row per job in manifest order: id, kind, input, state, exit code,
 // seconds, CPU seconds, peak memory, the mesh, and for scans the tree figures of its
 // NAME_tree.csv (volumes, height, DBH, crown), then the error. A job without a status (never
-// finished) has state "missing". `root` is the batch's output folder.
-void write_batch_summary(const std::string& path, const std::string& root, const std::vector<BatchJob>& jobs);
+// finished) has state "missing". `root` is the batch's output folder. Returns the counts by state.
+struct BatchSummaryCounts {
+  std::size_t done = 0;
+  std::size_t not_done = 0;  // failed, killed or crashed
+  std::size_t missing = 0;   // no status: never finished
+};
+BatchSummaryCounts write_batch_summary(const std::string& path, const std::string& root, const std::vector<BatchJob>& jobs);
 
 }  // namespace treerecon
