@@ -2,6 +2,7 @@
 #include "treerecon/cloud/kd_tree.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 #include <nanoflann.hpp>
@@ -24,6 +25,60 @@ struct Adaptor {
 };
 using Index = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3,
                                                   std::uint32_t>;
+
+// nanoflann's KNNResultSet with an optional bound: only points closer than it are taken, so
+// the search prunes from its first leaf on. The bound must exceed the k-th distance
+// (for_each_knn takes it from the previous query by the triangle inequality). The results are
+// nanoflann's: the candidates are the points the search visits, in its visiting order (a pruned
+// subtree's points are all farther than the k-th distance; the search visits the others in the
+// same order whatever it prunes); a candidate goes after those at an equal distance, and one at
+// the current k-th distance is not taken, so ties keep the visiting order. Insertion by a
+// backward scan as in nanoflann (a binary search measured slower: the place is mostly near the
+// end; bench/knn_bench.cpp).
+class BoundedKnnSet {
+ public:
+  using DistanceType = float;
+  using IndexType = std::uint32_t;
+  using CountType = std::size_t;
+
+  explicit BoundedKnnSet(std::size_t capacity, float bound = std::numeric_limits<float>::max())
+      : capacity_(capacity), bound_(bound) {}
+  void init(std::uint32_t* indices, float* dists) {
+    indices_ = indices;
+    dists_ = dists;
+    count_ = 0;
+  }
+  std::size_t size() const { return count_; }
+  bool full() const { return count_ == capacity_; }
+  float worstDist() const { return count_ == capacity_ && capacity_ > 0 ? dists_[capacity_ - 1] : bound_; }
+  bool addPoint(float dist, std::uint32_t index) {
+    if (capacity_ == 0 || !(dist < worstDist())) return true;  // (no slot, or not nearer)
+    std::size_t at = count_ < capacity_ ? count_ : capacity_ - 1;  // when full, the k-th falls off
+    for (; at > 0 && dists_[at - 1] > dist; --at) {
+      dists_[at] = dists_[at - 1];
+      indices_[at] = indices_[at - 1];
+    }
+    dists_[at] = dist;
+    indices_[at] = index;
+    if (count_ < capacity_) ++count_;
+    return true;
+  }
+
+ private:
+  std::uint32_t* indices_ = nullptr;
+  float* dists_ = nullptr;
+  std::size_t capacity_ = 0, count_ = 0;
+  float bound_;
+};
+
+// A squared distance surely above (r + step)^2 in float arithmetic: the relative margin covers
+// the rounding of nanoflann's float distances (a few ulp), the absolute one r = step = 0.
+float bound_above(float r2, float step) {
+  constexpr double kRelativeMargin = 1e-4;
+  constexpr float kAbsoluteMargin = 1e-30f;
+  const double r = std::sqrt(static_cast<double>(r2)) + static_cast<double>(step);
+  return static_cast<float>(r * r * (1.0 + kRelativeMargin)) + kAbsoluteMargin;
+}
 }  // namespace
 
 struct KdTree::Impl {
@@ -57,7 +112,7 @@ std::size_t KdTree::knn(const Eigen::Vector3f& query, std::size_t k, std::uint32
                         float* sq_dists) const {
   if (!impl_->index || size() == 0 || k == 0) return 0;
   k = std::min(k, size());
-  nanoflann::KNNResultSet<float, std::uint32_t, std::size_t> result(k);
+  BoundedKnnSet result(k);
   result.init(indices, sq_dists);
   impl_->index->findNeighbors(result, query.data(), nanoflann::SearchParams());
   return result.size();
@@ -104,9 +159,24 @@ void KdTree::for_each_knn(std::size_t k, const KnnVisitor& visit) const {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<std::uint32_t> idx(kq);
     std::vector<float> d2(kq);
+    const Index& index = *impl_->index;
     for (std::size_t o = r.begin(); o != r.end(); ++o) {
       const std::uint32_t i = order[o];
-      std::size_t m = knn(pts[i], kq, idx.data(), d2.data());
+      // Consecutive queries are close (leaf order): this one's kq-th distance is at most the
+      // previous one's plus the step between them (triangle inequality). Bounded so, the search
+      // prunes from its first leaf, and finds the same neighbours in the same order.
+      const float bound = o == r.begin() ? std::numeric_limits<float>::max()
+                                         : bound_above(d2[kq - 1], (pts[i] - pts[order[o - 1]]).norm());
+      BoundedKnnSet result(kq, bound);
+      result.init(idx.data(), d2.data());
+      index.findNeighbors(result, pts[i].data(), nanoflann::SearchParams());
+      if (result.size() < kq) {  // cannot happen (the bound holds kq points): kept as a guard
+        BoundedKnnSet unbounded(kq);
+        unbounded.init(idx.data(), d2.data());
+        index.findNeighbors(unbounded, pts[i].data(), nanoflann::SearchParams());
+        result = unbounded;
+      }
+      std::size_t m = result.size();
       // Leave the query point out; if a duplicate displaced it from the list, drop the last.
       std::size_t self = m;
       for (std::size_t j = 0; j < m; ++j) {

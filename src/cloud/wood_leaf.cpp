@@ -199,9 +199,10 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
       if (m < kMinScale) return;
       // Running sums of offsets from p_i (in double: thin neighbourhoods far from the origin
       // keep their small eigenvalues) give every prefix's covariance in one pass.
+      // The six distinct second moments only (the same sums as the full outer products).
       const Eigen::Vector3f& p = pts[i];
       Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+      double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
       std::size_t used = 0;
       float best = 0.0f;
       for (std::size_t k : scales) {
@@ -209,10 +210,17 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
         for (; used < mk; ++used) {
           const Eigen::Vector3d d = (pts[idx[used]] - p).cast<double>();
           s1 += d;
-          s2 += d * d.transpose();
+          xx += d.x() * d.x();
+          xy += d.x() * d.y();
+          xz += d.x() * d.z();
+          yy += d.y() * d.y();
+          yz += d.y() * d.z();
+          zz += d.z() * d.z();
         }
         const double count = static_cast<double>(mk + 1);  // the point itself sits at offset 0
         const Eigen::Vector3d mean = s1 / count;
+        Eigen::Matrix3d s2;
+        s2 << xx, xy, xz, xy, yy, yz, xz, yz, zz;
         best = std::max(best, linearity(s2 / count - mean * mean.transpose()));
         if (mk == m) break;  // larger scales would repeat this neighbourhood
       }

@@ -8,6 +8,8 @@
 #include <unordered_map>
 
 #include <Eigen/Eigenvalues>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "treerecon/cloud/filters.h"
 #include "treerecon/cloud/kd_tree.h"
@@ -86,43 +88,68 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
   const double keep = std::clamp(look.density * o.density_scale, 0.0, 1.0);
   Mesh& mesh = out.mesh;
   mesh.materials.push_back(material.get());
+  // The draws in card order (serial: one random stream), then each card's plane on its own
+  // (parallel), then the cards appended in order: the same bytes as one serial loop.
+  struct Card {
+    std::size_t cell;
+    double tint, shade, twist;
+    Eigen::Vector3d base = Eigen::Vector3d::Zero(), tip = base, half = base, normal = base;
+  };
+  std::vector<Card> cards;
+  cards.reserve(order.size());
   for (std::size_t ci : order) {
-    const Cell& c = cells[ci];
     const double draw = rng.uniform(), tint = rng.uniform(), shade = rng.uniform(0.9, 1.05), twist = rng.uniform(-0.3, 0.3);
-    if (c.count < o.min_points || draw >= keep) continue;
-    const double n = static_cast<double>(c.count);
-    const Eigen::Vector3d centre = c.sum / n;
-    // The plane of the leaf points around the cell (its own, or on sparse scans its neighbours'
-    // too: kPlanePoints nearest).
-    Eigen::Matrix3d cov = c.outer / n - centre * centre.transpose();
-    if (c.count < kPlanePoints) {
-      std::uint32_t idx[kPlanePoints];
-      float sq[kPlanePoints];
-      const std::size_t k = tree.knn(centre.cast<float>(), kPlanePoints, idx, sq);
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t j = 0; j < k; ++j) mean += pts[idx[j]].cast<double>();
-      mean /= static_cast<double>(std::max<std::size_t>(k, 1));
-      cov.setZero();
-      for (std::size_t j = 0; j < k; ++j) {
-        const Eigen::Vector3d d = pts[idx[j]].cast<double>() - mean;
-        cov += d * d.transpose();
-      }
-    }
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-    Eigen::Vector3d along = eig.eigenvectors().col(2), normal = eig.eigenvectors().col(0);
-    if (!along.allFinite() || !normal.allFinite() || along.norm() < 0.5) {
-      along = Eigen::Vector3d::UnitX();
-      normal = Eigen::Vector3d::UnitY();
-    }
-    // A little twist about the normal so a crown of cards does not show the grid's directions.
-    along = Eigen::AngleAxisd(twist, normal) * along;
-    const Eigen::Vector3d side = normal.cross(along).normalized();
-    const double len = size, wid = size / o.leaf_aspect;
-    const Eigen::Vector3d base = centre - 0.5 * len * along, tip = centre + 0.5 * len * along;
-    const Eigen::Vector3d half = 0.5 * wid * side;
-    append_leaf_card(mesh, base, tip, half, normal, leaf_color(look, tint, shade));
-    ++out.cards;
+    if (cells[ci].count < o.min_points || draw >= keep) continue;
+    cards.push_back({.cell = ci, .tint = tint, .shade = shade, .twist = twist});
   }
+  constexpr std::size_t kCardsPerTask = 256;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cards.size(), kCardsPerTask), [&](const auto& range) {
+    for (std::size_t q = range.begin(); q != range.end(); ++q) {
+      Card& card = cards[q];
+      const Cell& c = cells[card.cell];
+      const double n = static_cast<double>(c.count);
+      const Eigen::Vector3d centre = c.sum / n;
+      // The plane of the leaf points around the cell (its own, or on sparse scans its neighbours'
+      // too: kPlanePoints nearest).
+      Eigen::Matrix3d cov = c.outer / n - centre * centre.transpose();
+      if (c.count < kPlanePoints) {
+        std::uint32_t idx[kPlanePoints];
+        float sq[kPlanePoints];
+        const std::size_t k = tree.knn(centre.cast<float>(), kPlanePoints, idx, sq);
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        for (std::size_t j = 0; j < k; ++j) mean += pts[idx[j]].cast<double>();
+        mean /= static_cast<double>(std::max<std::size_t>(k, 1));
+        cov.setZero();
+        for (std::size_t j = 0; j < k; ++j) {
+          const Eigen::Vector3d d = pts[idx[j]].cast<double>() - mean;
+          cov += d * d.transpose();
+        }
+      }
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::Vector3d along = eig.eigenvectors().col(2), normal = eig.eigenvectors().col(0);
+      if (!along.allFinite() || !normal.allFinite() || along.norm() < 0.5) {
+        along = Eigen::Vector3d::UnitX();
+        normal = Eigen::Vector3d::UnitY();
+      }
+      // A little twist about the normal so a crown of cards does not show the grid's directions.
+      along = Eigen::AngleAxisd(card.twist, normal) * along;
+      const Eigen::Vector3d side = normal.cross(along).normalized();
+      const double len = size, wid = size / o.leaf_aspect;
+      card.base = centre - 0.5 * len * along;
+      card.tip = centre + 0.5 * len * along;
+      card.half = 0.5 * wid * side;
+      card.normal = normal;
+    }
+  });
+  mesh.positions.reserve(4 * cards.size());
+  mesh.normals.reserve(4 * cards.size());
+  mesh.colors.reserve(4 * cards.size());
+  mesh.uvs.reserve(4 * cards.size());
+  mesh.indices.reserve(6 * cards.size());
+  for (const Card& card : cards) {
+    append_leaf_card(mesh, card.base, card.tip, card.half, card.normal, leaf_color(look, card.tint, card.shade));
+  }
+  out.cards = cards.size();
   if (mesh.indices.empty()) {
     mesh.materials.clear();
   } else {
