@@ -5,11 +5,11 @@
 #include <cmath>
 #include <future>
 #include <numbers>
-#include <unordered_map>
 
 #include <Eigen/Eigenvalues>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include "treerecon/cloud/filters.h"
 #include "treerecon/cloud/kd_tree.h"
@@ -60,24 +60,30 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
   double size = o.leaf_size;
   if (!(size > 0)) size = std::clamp(kCellSpacings * estimate_spacing(tree, 2000, o.seed), o.min_leaf_size, o.max_leaf_size);
   out.leaf_size = size;
-  // Cells gathered by hash, then sorted by key, so the result does not depend on hashing.
+  // Cells by sorting (key, point) pairs: the cells in key order, each summing its points in
+  // input order (as one serial pass over the points would).
   const float inv = static_cast<float>(1.0 / size);
-  std::unordered_map<std::int64_t, std::size_t> index;
-  std::vector<Cell> cells;
-  for (const Eigen::Vector3f& pf : pts) {
-    const std::int64_t key = cell_key(pf, inv);
-    auto [it, added] = index.try_emplace(key, cells.size());
-    if (added) {
-      cells.emplace_back();
-      cells.back().key = key;
-    }
-    Cell& c = cells[it->second];
-    const Eigen::Vector3d p = pf.cast<double>();
-    c.sum += p;
-    c.outer += p * p.transpose();
-    ++c.count;
+  std::vector<std::pair<std::int64_t, std::uint32_t>> keyed(pts.size());
+  tbb::parallel_for(std::size_t{0}, pts.size(), [&](std::size_t i) {
+    keyed[i] = {cell_key(pts[i], inv), static_cast<std::uint32_t>(i)};
+  });
+  tbb::parallel_sort(keyed.begin(), keyed.end());  // unique pairs: a deterministic order
+  std::vector<std::size_t> first;                  // each cell's first pair
+  for (std::size_t i = 0; i < keyed.size(); ++i) {
+    if (i == 0 || keyed[i].first != keyed[i - 1].first) first.push_back(i);
   }
-  std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.key < b.key; });
+  first.push_back(keyed.size());
+  std::vector<Cell> cells(first.size() - 1);
+  tbb::parallel_for(std::size_t{0}, cells.size(), [&](std::size_t ci) {
+    Cell& c = cells[ci];
+    c.key = keyed[first[ci]].first;
+    for (std::size_t i = first[ci]; i < first[ci + 1]; ++i) {
+      const Eigen::Vector3d p = pts[keyed[i].second].cast<double>();
+      c.sum += p;
+      c.outer += p * p.transpose();
+      ++c.count;
+    }
+  });
   out.cells = cells.size();
   Rng rng(o.seed);
   // Cards in a random order (so a prefix is an even thinning, thin_cards), each cell kept with the
@@ -102,10 +108,15 @@ ScanFoliage scan_foliage(const PointCloud& cloud, const std::vector<bool>& leaf,
     if (cells[ci].count < o.min_points || draw >= keep) continue;
     cards.push_back({.cell = ci, .tint = tint, .shade = shade, .twist = twist});
   }
+  // Visited in cell (key) order, not card order: neighbouring cells' nearest-point queries then
+  // touch the same part of the tree (the card order is random).
+  std::vector<std::uint32_t> by_cell(cards.size());
+  for (std::size_t q = 0; q < cards.size(); ++q) by_cell[q] = static_cast<std::uint32_t>(q);
+  std::sort(by_cell.begin(), by_cell.end(), [&](std::uint32_t a, std::uint32_t b) { return cards[a].cell < cards[b].cell; });
   constexpr std::size_t kCardsPerTask = 256;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cards.size(), kCardsPerTask), [&](const auto& range) {
-    for (std::size_t q = range.begin(); q != range.end(); ++q) {
-      Card& card = cards[q];
+    for (std::size_t r = range.begin(); r != range.end(); ++r) {
+      Card& card = cards[by_cell[r]];
       const Cell& c = cells[card.cell];
       const double n = static_cast<double>(c.count);
       const Eigen::Vector3d centre = c.sum / n;
