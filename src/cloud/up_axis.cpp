@@ -4,6 +4,8 @@
 #include <cctype>
 #include <cmath>
 
+#include <tbb/parallel_for.h>
+
 #include "treerecon/core/error.h"
 
 namespace treerecon {
@@ -73,7 +75,8 @@ UpDetection detect_up_axis(const PointCloud& cloud) {
   for (std::size_t i = 0; i < cloud.size(); i += step) pts.push_back(cloud.positions()[i].cast<double>());
   std::vector<std::size_t> all(pts.size());
   for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
-  for (int a = 0; a < 3; ++a) {
+  // The three axes on their own (parallel: each writes its own entries).
+  tbb::parallel_for(0, 3, [&](int a) {
     std::vector<double> c(pts.size());
     for (std::size_t i = 0; i < pts.size(); ++i) c[i] = pts[i][a];
     const double lo = quantile(c, kExtentLow), hi = quantile(c, kExtentHigh);
@@ -85,7 +88,7 @@ UpDetection detect_up_axis(const PointCloud& cloud) {
     }
     const double whole = spread_across(pts, all, a);
     r.low_ratio[a] = whole > 0 && slab.size() >= kMinSlabPoints ? spread_across(pts, slab, a) / whole : 1.0;
-  }
+  });
   for (int a = 0; a < 3; ++a) {
     // Tall (extent over the larger other extent) and standing on a trunk (small low ratio).
     const double other = std::max(r.extent[(a + 1) % 3], r.extent[(a + 2) % 3]);

@@ -9,8 +9,8 @@
 #include <Eigen/Eigenvalues>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
+#include <tbb/task_group.h>
 
 #include "treerecon/cloud/filters.h"
 #include "treerecon/cloud/kd_tree.h"
@@ -177,6 +177,24 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
   const std::size_t n = cloud.size();
   if (n < kMinPoints) return unclassified(n);
   const auto& pts = cloud.positions();
+  // The coarse scale needs neither the k-d tree nor the fine scales: it runs beside both (the
+  // tree's build is serial, the coarse scale has serial parts).
+  const Aabb3f box = cloud.bounds();
+  const double coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
+  std::vector<float> coarse;
+  tbb::task_group coarse_task;
+  coarse_task.run([&] {
+    if (coarse_radius > 0) coarse = coarse_linearity(pts, coarse_radius);
+  });
+  struct Join {  // waits on the early ways out too (the task refers to this frame); the normal
+    tbb::task_group& g;  // path waits below, where an exception of the task reaches the caller
+    ~Join() {
+      try {
+        g.wait();
+      } catch (...) {  // already leaving by an exception or with no classification
+      }
+    }
+  } join{coarse_task};
   const KdTree tree(pts);
   const double spacing = estimate_spacing(tree, kSpacingSamples, options.seed);
   if (!(spacing > 0)) return unclassified(n);
@@ -228,13 +246,8 @@ WoodLeafResult classify_wood_leaf(const PointCloud& cloud, const WoodLeafOptions
       radius[i] = std::sqrt(d2[std::min(scales.front(), m) - 1]);
     });
   };
-  // The coarse scale does not depend on the fine one: both at once (each has serial parts).
-  const Aabb3f box = cloud.bounds();
-  const double coarse_radius = options.coarse_fraction * static_cast<double>(box.sizes().norm());
-  std::vector<float> coarse;
-  tbb::parallel_invoke(fine_scales, [&] {
-    if (coarse_radius > 0) coarse = coarse_linearity(pts, coarse_radius);
-  });
+  fine_scales();
+  coarse_task.wait();
   progress.end();
 
   WoodLeafResult r;
@@ -350,7 +363,8 @@ std::size_t stem_base_to_wood(const PointCloud& cloud, WoodLeafResult& r, double
   const double band = std::max(kBandSpacings * r.spacing, 1e-3 * (hi - lo));
   std::vector<std::uint32_t> order(cloud.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
-  std::sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) { return pts[x][up] < pts[y][up]; });
+  // Any order of equal heights gives the same bands and medians: a parallel sort will do.
+  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) { return pts[x][up] < pts[y][up]; });
   auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
     return v[v.size() / 2];
