@@ -10,6 +10,8 @@
 #include <numbers>
 #include <unordered_map>
 
+#include <tbb/parallel_sort.h>
+
 #include "treerecon/cloud/kd_tree.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/union_find.h"
@@ -31,7 +33,7 @@ std::vector<std::uint32_t> weld(const Mesh& m, std::size_t& count) {
     if (p.z() != q.z()) return p.z() < q.z();
     return a < b;
   };
-  std::sort(order.begin(), order.end(), less);
+  tbb::parallel_sort(order.begin(), order.end(), less);  // a total order: any sort gives the same
   std::vector<std::uint32_t> first(n);  // representative (smallest index) per vertex
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
@@ -52,33 +54,54 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
 }
 
 struct EdgeUse {
+  std::uint64_t key = 0;
   int count = 0;
   int forward = 0;  // uses as min -> max
 };
 
-std::unordered_map<std::uint64_t, EdgeUse> edge_uses(const Mesh& m, const std::vector<std::uint32_t>& w) {
-  std::unordered_map<std::uint64_t, EdgeUse> e;
-  e.reserve(m.indices.size());
-  for (std::size_t t = 0; t + 2 < m.indices.size(); t += 3) {
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = w[m.indices[t + static_cast<std::size_t>(k)]];
-      const std::uint32_t b = w[m.indices[t + static_cast<std::size_t>((k + 1) % 3)]];
-      if (a == b) continue;  // degenerate triangle edge
-      EdgeUse& u = e[edge_key(a, b)];
-      ++u.count;
-      u.forward += a < b;
+// The undirected edges of the triangles (welded ids) with their use counts, sorted by key:
+// every use as a (key, direction) pair, sorted (in parallel) and counted in runs, which is
+// several times faster than a hash map on large meshes and gives the same counts.
+class EdgeUses {
+ public:
+  EdgeUses(const Mesh& m, const std::vector<std::uint32_t>& w) {
+    std::vector<std::uint64_t> uses;  // key << 1 | forward
+    uses.reserve(m.indices.size());
+    for (std::size_t t = 0; t + 2 < m.indices.size(); t += 3) {
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t a = w[m.indices[t + static_cast<std::size_t>(k)]];
+        const std::uint32_t b = w[m.indices[t + static_cast<std::size_t>((k + 1) % 3)]];
+        if (a == b) continue;  // degenerate triangle edge
+        // The key is below 2^63 (ids below 2^31): room for the direction bit.
+        uses.push_back(edge_key(a, b) << 1 | (a < b ? 1u : 0u));
+      }
+    }
+    tbb::parallel_sort(uses.begin(), uses.end());
+    for (std::size_t i = 0; i < uses.size(); ++i) {
+      const std::uint64_t key = uses[i] >> 1;
+      if (edges_.empty() || edges_.back().key != key) edges_.push_back({key, 0, 0});
+      ++edges_.back().count;
+      edges_.back().forward += static_cast<int>(uses[i] & 1u);
     }
   }
-  return e;
-}
+  const std::vector<EdgeUse>& edges() const { return edges_; }
+  // The edge a-b, which must be one of the triangles'.
+  const EdgeUse& at(std::uint32_t a, std::uint32_t b) const {
+    const std::uint64_t key = edge_key(a, b);
+    return *std::lower_bound(edges_.begin(), edges_.end(), key, [](const EdgeUse& e, std::uint64_t k) { return e.key < k; });
+  }
+
+ private:
+  std::vector<EdgeUse> edges_;
+};
 
 }  // namespace
 
 MeshTopology mesh_topology(const Mesh& m) {
   MeshTopology t;
   const std::vector<std::uint32_t> w = weld(m, t.vertices);
-  const auto edges = edge_uses(m, w);
-  for (const auto& [key, u] : edges) {
+  const EdgeUses edges(m, w);
+  for (const EdgeUse& u : edges.edges()) {
     if (u.count == 1) ++t.boundary_edges;
     else if (u.count > 2) ++t.non_manifold_edges;
     else if (u.forward != 1) ++t.inconsistent_edges;
@@ -102,7 +125,7 @@ std::size_t close_boundaries(Mesh& m) {
   for (std::size_t i = 0; i < w.size(); ++i) {
     if (rep[w[i]] == UINT32_MAX) rep[w[i]] = static_cast<std::uint32_t>(i);
   }
-  const auto edges = edge_uses(m, w);
+  const EdgeUses edges(m, w);
   // Boundary edges as directed a -> b (as their one triangle runs); the cap runs b -> a.
   std::unordered_map<std::uint32_t, std::uint32_t> next;
   std::vector<std::uint32_t> starts;
@@ -111,8 +134,7 @@ std::size_t close_boundaries(Mesh& m) {
       const std::uint32_t a = w[m.indices[t + static_cast<std::size_t>(k)]];
       const std::uint32_t b = w[m.indices[t + static_cast<std::size_t>((k + 1) % 3)]];
       if (a == b) continue;
-      const auto it = edges.find(edge_key(a, b));
-      if (it->second.count != 1) continue;
+      if (edges.at(a, b).count != 1) continue;
       if (next.emplace(a, b).second) starts.push_back(a);
     }
   }
