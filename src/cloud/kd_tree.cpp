@@ -156,7 +156,10 @@ void KdTree::for_each_knn(std::size_t k, const KnnVisitor& visit) const {
   const std::size_t kq = std::min(k + 1, n);
   const auto& order = leaf_order();
   const auto& pts = points();
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {
+  // Ranges of at least kQueriesPerTask: small enough that a 10 k-point cloud splits evenly over
+  // the threads, large enough that each range's first (unbounded) search is rare.
+  constexpr std::size_t kQueriesPerTask = 256;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kQueriesPerTask), [&](const tbb::blocked_range<std::size_t>& r) {
     std::vector<std::uint32_t> idx(kq);
     std::vector<float> d2(kq);
     const Index& index = *impl_->index;
@@ -170,7 +173,9 @@ void KdTree::for_each_knn(std::size_t k, const KnnVisitor& visit) const {
       BoundedKnnSet result(kq, bound);
       result.init(idx.data(), d2.data());
       index.findNeighbors(result, pts[i].data(), nanoflann::SearchParams());
-      if (result.size() < kq) {  // cannot happen (the bound holds kq points): kept as a guard
+      // Fewer than kq points closer than the bound: the bound was at or below the kq-th distance
+      // (float rounding), so search again without it. Hence the results are exact for any bound.
+      if (result.size() < kq) {
         BoundedKnnSet unbounded(kq);
         unbounded.init(idx.data(), d2.data());
         index.findNeighbors(unbounded, pts[i].data(), nanoflann::SearchParams());

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 #include "treerecon/cloud/filters.h"
@@ -65,6 +66,53 @@ TEST(KdTree, ForEachKnnExcludesSelfAndIsDeterministic) {
   }
   std::sort(all.begin(), all.end());
   for (std::size_t j = 0; j < 6; ++j) EXPECT_EQ(a[100 * 6 + j], all[j].second);
+}
+
+TEST(KdTree, ForEachKnnBoundedSearchGivesThePlainQueriesNeighboursWithTies) {
+  // A unit lattice (equal distances everywhere, so ties at the k-th place are the rule), some
+  // points doubled, and a sparse random scatter around it. for_each_knn bounds each search by
+  // the previous query's k-th distance; it must give exactly the unbounded single queries'
+  // neighbours, in their order (ties in the search's visiting order), self left out.
+  std::vector<Eigen::Vector3f> pts;
+  for (int x = 0; x < 14; ++x) {
+    for (int y = 0; y < 12; ++y) {
+      for (int z = 0; z < 6; ++z) pts.emplace_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+    }
+  }
+  for (std::size_t i = 0; i < pts.size(); i += 7) pts.push_back(pts[i]);  // duplicates
+  Rng rng(21);
+  for (int i = 0; i < 300; ++i) {
+    pts.emplace_back(Eigen::Vector3d(rng.uniform(-5, 19), rng.uniform(-5, 17), rng.uniform(-5, 11)).cast<float>());
+  }
+  const KdTree tree(pts);
+  for (std::size_t k : {6u, 26u, 64u}) {
+    std::atomic<std::size_t> rows = 0, checked_ties = 0;  // the visits run in parallel
+    tree.for_each_knn(k, [&](std::uint32_t i, const std::uint32_t* got, const float* got_d2, std::size_t m) {
+      std::vector<std::uint32_t> idx;
+      std::vector<float> d2;
+      tree.knn(pts[i], k + 1, idx, d2);
+      std::vector<std::uint32_t> want;
+      std::vector<float> want_d2;
+      bool self = false;
+      for (std::size_t j = 0; j < idx.size(); ++j) {
+        if (idx[j] == i && !self) {
+          self = true;
+          continue;
+        }
+        want.push_back(idx[j]);
+        want_d2.push_back(d2[j]);
+      }
+      want.resize(k);
+      want_d2.resize(k);
+      ASSERT_EQ(m, k);
+      EXPECT_EQ(std::vector<std::uint32_t>(got, got + m), want) << "point " << i << ", k " << k;
+      EXPECT_EQ(std::vector<float>(got_d2, got_d2 + m), want_d2);
+      if (d2[k] == d2[k - 1]) ++checked_ties;
+      ++rows;
+    });
+    EXPECT_EQ(rows.load(), pts.size());
+    EXPECT_GT(checked_ties.load(), pts.size() / 4) << "the fixture should tie at the k-th place often";
+  }
 }
 
 TEST(KdTree, SmallAndEmpty) {
