@@ -143,3 +143,86 @@ TEST(SkeletonSpurs, ChainsAlongTheParentSurfaceArePrunedBranchesKept) {
 
 }  // namespace
 }  // namespace treerecon
+
+namespace treerecon {
+namespace {
+
+// Spurs on a thin parent (issue #15: dense TLS scans keep 10-20 cm twigs on 0.5-2 cm branches,
+// with 5 cm node spacing). A branch (r 1 cm, z 0 .. 1 m) with a twig (r 0.5 cm, 10 cm long,
+// along +x at z = 0.5 m) and a 2.5 cm stub (at z = 0.7 m, no points). By the node-spacing
+// limits alone the twig is a spur (10 cm < 1 cm + 2.5 x 5 cm); on a parent this thin those
+// limits shrink with its radius (spur_thin_parent_steps), so the twig stays and the stub goes.
+struct ThinParentCase {
+  PointCloud cloud;
+  KdTree index;
+  SkeletonGraph graph;
+};
+
+const ThinParentCase& thin_parent_case() {
+  static const ThinParentCase c = [] {
+    ThinParentCase t;
+    constexpr double r = 0.01, rt = 0.005, step = 0.05;
+    for (int i = 0; i <= 100; ++i)
+      for (int k = 0; k < 12; ++k) {
+        const double a = k * 2 * M_PI / 12;
+        t.cloud.add_world(Eigen::Vector3d(r * std::cos(a), r * std::sin(a), i * 0.01));
+      }
+    for (int i = 0; i <= 20; ++i)
+      for (int k = 0; k < 8; ++k) {
+        const double a = k * 2 * M_PI / 8;
+        t.cloud.add_world(Eigen::Vector3d(r + i * 0.005, rt * std::cos(a), 0.5 + rt * std::sin(a)));
+      }
+    t.index.build(t.cloud.positions());
+    auto add = [&](const Eigen::Vector3d& p, int parent) {
+      t.graph.nodes.push_back(p);
+      const int id = static_cast<int>(t.graph.nodes.size()) - 1;
+      if (parent >= 0) t.graph.edges.push_back({id, parent, (p - t.graph.nodes[static_cast<std::size_t>(parent)]).norm()});
+      return id;
+    };
+    int prev = -1, twig_base = -1, stub_base = -1;
+    for (int i = 0; i <= 20; ++i) {
+      prev = add(Eigen::Vector3d(0, 0, i * step), prev);
+      if (i == 10) twig_base = prev;
+      if (i == 14) stub_base = prev;
+    }
+    add(Eigen::Vector3d(0.10, 0, 0.5), add(Eigen::Vector3d(0.05, 0, 0.5), twig_base));
+    add(Eigen::Vector3d(-0.025, 0, 0.7), stub_base);
+    return t;
+  }();
+  return c;
+}
+
+// Farthest node from the branch axis (x = y = 0), on the +x and -x sides.
+std::pair<double, double> thin_parent_reach(const Skeleton& s, const PointCloud& cloud) {
+  double plus = 0, minus = 0;
+  for (const auto& n : s.nodes()) {
+    const Eigen::Vector3d p = n.position - cloud.origin();
+    plus = std::max(plus, p.x());
+    minus = std::max(minus, -p.x());
+  }
+  return {plus, minus};
+}
+
+TEST(SkeletonSpurs, ShortTwigOnAThinBranchIsKeptAStubIsNot) {
+  const ThinParentCase& c = thin_parent_case();
+  FinishOptions fo;
+  fo.node_spacing = 0.05;
+  const Skeleton s = finish_skeleton(c.graph, c.cloud, c.index, fo, "thin parent");
+  EXPECT_EQ(s.tip_count(), 2);  // the branch top and the twig
+  const auto [plus, minus] = thin_parent_reach(s, c.cloud);
+  EXPECT_GT(plus, 0.09);   // the twig reaches its end (x = 0.11 m) within 2 cm
+  EXPECT_LT(minus, 0.015); // the stub is gone
+}
+
+TEST(SkeletonSpurs, WithoutTheThinParentRuleTheTwigIsLost) {
+  const ThinParentCase& c = thin_parent_case();
+  FinishOptions fo;
+  fo.node_spacing = 0.05;
+  fo.spur_thin_parent_steps = 0;
+  const Skeleton s = finish_skeleton(c.graph, c.cloud, c.index, fo, "thin parent");
+  EXPECT_EQ(s.tip_count(), 1);
+  EXPECT_LT(thin_parent_reach(s, c.cloud).first, 0.03);
+}
+
+}  // namespace
+}  // namespace treerecon
