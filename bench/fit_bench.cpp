@@ -10,6 +10,8 @@
 #include <numbers>
 
 #include "treerecon/core/progress.h"
+#include "treerecon/core/random.h"
+#include "treerecon/fit/circle_fit.h"
 #include "treerecon/core/report.h"
 #include "treerecon/fit/fit.h"
 #include "treerecon/skeleton/compare.h"
@@ -110,6 +112,121 @@ void BM_SyntheticRadius(benchmark::State& state) {
 }
 BENCHMARK(BM_SyntheticRadius)
     ->ArgsProduct({{1, 2, 3, 4, 5}, {20000, 80000}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
+
+// The floor of the residual table (issue #15, docs/fit.md "Residuals"): straight cylinders of
+// known radius R along z scanned as real scans are (one-sided arcs, centimetre noise, a doubled
+// wall, leaves in the slab, a skeleton off towards the scanned side), fitted with the defaults.
+// Per class, over the table's slices (sampled, not inside another branch) and on the table's own
+// points (each slice's circle inliers): the median residual of the direct circle, of the swept
+// model and of the TRUE cylinder, and the radius bias of the direct circle, of the node's axis
+// distances (their median) and of the swept model; and the fixed-radius arc fit of rule 11
+// (centre only, radius = the axis median): its residual and its centre's distance from the
+// true axis. `--benchmark_filter=BM_SliceFloor --benchmark_counters_tabular=true`.
+struct SliceClass {
+  const char* name;
+  double radius, arc_deg, noise, density, wall_offset, leaves, skeleton_offset;  // offset: x R, towards the scan
+};
+constexpr SliceClass kSliceClasses[] = {
+    {"ring_3mm", 0.12, 360, 0.003, 3000, 0, 0, 0},
+    {"arc180_3mm", 0.12, 180, 0.003, 3000, 0, 0, 0},
+    {"arc140_3mm_off", 0.12, 140, 0.003, 3000, 0, 0, 0.5},
+    {"arc90_3mm_off", 0.12, 90, 0.003, 3000, 0, 0, 0.5},
+    {"arc140_10mm_off", 0.12, 140, 0.010, 3000, 0, 0, 0.5},
+    {"ring_25mm_sparse", 0.20, 360, 0.025, 400, 0, 0, 0},
+    {"arc180_25mm_sparse", 0.20, 180, 0.025, 400, 0, 0, 0},
+    {"arc140_25mm_off", 0.20, 140, 0.025, 400, 0, 0, 0.5},
+    {"arc90_2mm_off", 0.05, 90, 0.002, 6000, 0, 0, 0.5},
+    {"ring_wall2cm", 0.10, 360, 0.003, 3000, 0.02, 0, 0},
+    {"arc140_wall2cm_off", 0.10, 140, 0.003, 3000, 0.02, 0, 0.5},
+    {"ring_leaves", 0.08, 360, 0.003, 3000, 0, 0.4, 0},
+    {"arc140_leaves_off", 0.08, 140, 0.003, 3000, 0, 0.4, 0.5},
+    {"arc140_25mm_leaves_off", 0.20, 140, 0.025, 400, 0, 0.4, 0.5},
+};
+
+double median_or_nan(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+void BM_SliceFloor(benchmark::State& state) {
+  const SliceClass& c = kSliceClasses[state.range(0)];
+  state.SetLabel(c.name);
+  constexpr double kLength = 3.0, kStep = 0.05, kPi = std::numbers::pi;
+  Rng rng(static_cast<std::uint64_t>(100 + state.range(0)));
+  PointCloud cloud;
+  const double arc = c.arc_deg * kPi / 180.0;
+  const int n = static_cast<int>(arc * c.radius * kLength * c.density);
+  for (int wall = 0; wall < (c.wall_offset > 0 ? 2 : 1); ++wall) {
+    const double r = c.radius + wall * c.wall_offset;
+    for (int i = 0; i < n; ++i) {
+      const double z = rng.uniform(0.0, kLength), phi = rng.uniform(-0.5 * arc, 0.5 * arc);
+      cloud.add_world(Eigen::Vector3d(r * std::cos(phi) + rng.normal(0, c.noise), r * std::sin(phi) + rng.normal(0, c.noise),
+                                      z + rng.normal(0, c.noise)));
+    }
+  }
+  // Leaves: a share of extra points scattered in a shell 3 cm to 3 R + 10 cm from the axis.
+  const std::size_t bark = cloud.size();
+  for (std::size_t i = 0; i < static_cast<std::size_t>(c.leaves * static_cast<double>(bark)); ++i) {
+    const double rr = rng.uniform(c.radius + 0.03, 3 * c.radius + 0.1), phi = rng.uniform(0.0, 2 * kPi), z = rng.uniform(0.0, kLength);
+    cloud.add_world({rr * std::cos(phi), rr * std::sin(phi), z});
+  }
+  Skeleton sk;
+  int prev = -1;
+  for (int i = 0; i <= static_cast<int>(std::lround(kLength / kStep)); ++i) {
+    prev = sk.add_node(Eigen::Vector3d(c.skeleton_offset * c.radius, 0, i * kStep), 0, prev);
+  }
+  FitOptions o;
+  o.keep_inliers = true;
+  Report report;
+  FitResult fit;
+  for (auto _ : state) fit = fit_skeleton(cloud, sk, o, Progress::silent(), report);
+  const double truth_r = c.radius + 0.5 * c.wall_offset;  // a doubled wall: between the walls
+  std::vector<double> direct, swept, truth, fixed, fixed_off, b_direct, b_axis, b_swept;
+  for (std::size_t i = 0; i < fit.slices.size(); ++i) {
+    const FitSlice& sl = fit.slices[i];
+    if (!sl.sampled || sl.verdict == SweepVerdict::InsideBranch || sl.inlier_points.empty()) continue;
+    direct.push_back(sl.direct_residual);
+    swept.push_back(sl.swept_residual);
+    double t = 0;
+    std::vector<Eigen::Vector2d> plane;
+    const Eigen::Vector3d node = sk.node(static_cast<int>(i)).position;  // the skeleton's node
+    for (const Eigen::Vector3d& q : sl.inlier_points) {
+      t += std::abs(q.head<2>().norm() - truth_r);
+      plane.push_back(q.head<2>() - node.head<2>());
+    }
+    truth.push_back(t / static_cast<double>(sl.inlier_points.size()));
+    b_direct.push_back(sl.direct_radius / truth_r - 1);
+    if (std::isfinite(sl.axis_radius)) b_axis.push_back(sl.axis_radius / truth_r - 1);
+    b_swept.push_back(sl.swept_radius / truth_r - 1);
+    if (std::isfinite(sl.axis_radius) && sl.axis_radius > 0) {
+      const Eigen::Vector2d free_centre = sl.center.head<2>() - node.head<2>();
+      const std::optional<CentreFit> f =
+          fit_circle_centre(plane, sl.axis_radius, Eigen::Vector2d::Zero(), free_centre, std::max(0.003, 0.15 * sl.axis_radius));
+      if (f) {
+        fixed.push_back(f->residual);
+        fixed_off.push_back((f->center + node.head<2>()).norm());
+      }
+    }
+  }
+  const double md = median_or_nan(direct);
+  state.counters["slices"] = static_cast<double>(direct.size());
+  state.counters["kept"] = static_cast<double>(fit.stats.consistent);
+  state.counters["reliable"] = static_cast<double>(fit.stats.reliable);
+  state.counters["direct_mm"] = md * 1e3;
+  state.counters["ratio_model"] = median_or_nan(swept) / md;
+  state.counters["ratio_truth"] = median_or_nan(truth) / md;
+  state.counters["ratio_fixed_axis"] = median_or_nan(fixed) / md;
+  state.counters["bias_direct"] = median_or_nan(b_direct);
+  state.counters["bias_axis"] = median_or_nan(b_axis);
+  state.counters["bias_swept"] = median_or_nan(b_swept);
+  state.counters["fixed_centre_off_mm"] = median_or_nan(fixed_off) * 1e3;
+}
+BENCHMARK(BM_SliceFloor)
+    ->DenseRange(0, static_cast<int>(std::size(kSliceClasses)) - 1)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1)
     ->UseRealTime();

@@ -165,8 +165,9 @@ SliceWork sample_node(const KdTree& tree, const Eigen::Vector3d& c, const NodeFr
 // Nodes whose circle was not kept, onto its arc (FitOptions::recentre_arcs): the circle of the
 // swept radius r fitted to the circle's inliers (centre only, fit_circle_centre) gives a shift in
 // the cutting plane, at most arc_shift x r, taken when it lowers the mean |rho_i - r| of those
-// points. Along each axis the shifts of the nodes that have a say (kept circles: none; these
-// arcs: theirs) are median-smoothed over `window` nodes and interpolated by arc length between
+// points. Along each axis the shifts of the nodes that have a say (these arcs: theirs,
+// median-smoothed over `window` nodes; kept circles: none, or with refit_kept_centres the same
+// fit of their own circle's inliers, not smoothed) are interpolated by arc length between
 // them, fading to nothing over `window` nodes beyond the first and last. Slices inside another
 // branch or unsupported by the node's own points say nothing of this node. Returns the count of
 // nodes moved.
@@ -187,15 +188,19 @@ std::size_t recentre_on_arcs(Skeleton& swept, const std::vector<FitSlice>& slice
       const std::size_t id = static_cast<std::size_t>(id_of(k));
       const FitSlice& sl = slices[id];
       if (!sl.sampled) continue;
-      if (sl.consistent) {
+      if (sl.consistent && !o.refit_kept_centres) {
         known.push_back(k);  // a kept circle: the node is at its centre already
         continue;
       }
       if (sl.verdict == SweepVerdict::InsideBranch || sl.verdict == SweepVerdict::Unsupported) continue;
       const SliceWork& wk = work[id];
       const double r = sl.swept_radius;
-      if (wk.inliers.size() < o.min_points || !(r > 0)) continue;
       known.push_back(k);
+      // A kept circle's node sits on its centre, but the swept radius is the axis' smoothed one,
+      // not the circle's: on a short arc a centre and a radius fitted together trade off, so the
+      // circle's centre with another radius misses the arc (fit_bench BM_SliceFloor, 90 degree
+      // arcs: 2 x the direct residual). Its centre is refitted with the swept radius too.
+      if (wk.inliers.size() < o.min_points || !(r > 0)) continue;
       const Eigen::Vector3d& p = swept.node(static_cast<int>(id)).position;
       const Eigen::Vector3d n = wk.axis.unitOrthogonal(), b = wk.axis.cross(n);
       std::vector<Eigen::Vector2d> q;
@@ -219,6 +224,12 @@ std::size_t recentre_on_arcs(Skeleton& swept, const std::vector<FitSlice>& slice
     if (known.empty()) continue;
     std::vector<Eigen::Vector3d> shift(m, Eigen::Vector3d::Zero());
     for (std::size_t q = 0; q < known.size(); ++q) {
+      // A kept circle's node follows its own circle, not the median of its window's shifts
+      // (which moved kept nodes off their own circles).
+      if (slices[static_cast<std::size_t>(id_of(known[q]))].consistent) {
+        shift[known[q]] = raw[known[q]];
+        continue;
+      }
       std::vector<double> cx, cy, cz;
       for (std::size_t j : known) {
         if ((j > known[q] ? j - known[q] : known[q] - j) > w) continue;
@@ -552,6 +563,15 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
     // reliable_residual x r: the radius is well above the noise) over at least
     // reliable_coverage of the circle, near the bark's noise.
     auto reliable = [&](std::size_t k) { return reliable_circle(slice(k), o, noise); };
+    // A circle that passes every reliability test but the coverage: a one-sided arc that fits
+    // the bark within its noise (fit_bench BM_SliceFloor: on 90-180 degree arcs with 3-10 mm
+    // noise its radius is within 4 % of the truth, while the axis distances to a skeleton off
+    // towards the scanned side read 20-43 % short).
+    auto tight_arc = [&](std::size_t k) {
+      const FitSlice& sl = slice(k);
+      return o.trust_arcs && sl.sampled && sl.direct_residual <= o.reliable_residual * sl.direct_radius &&
+             sl.direct_residual <= o.reliable_noise * noise && sl.inside_share <= o.reliable_inside;
+    };
     // Coherence with the axis' own samples: within the tolerance of the median of the samples up
     // to `window` nodes away, and at least one of them agrees. A reliable sample is judged by the
     // reliable ones only: on real scans the circles around it are often of foliage, twigs or a
@@ -605,7 +625,8 @@ Skeleton sweep_radii(const Skeleton& skeleton, std::vector<FitSlice>& slices, co
                                  [&](std::size_t k) {
                                    // A reliable circle is held to its parent's radius only (the pipe model
                                    // rests on the skeleton's lengths, which real crowns get wrong).
-                                   const double limit = reliable(k) ? (1.0 + o.consistency) * cap : o.pipe_tolerance * pipe[k];
+                                   const double limit = reliable(k) || tight_arc(k) ? (1.0 + o.consistency) * cap
+                                                                                   : o.pipe_tolerance * pipe[k];
                                    if (!lateral || y[k] <= limit) return false;
                                    slice(k).verdict = SweepVerdict::AbovePipe;
                                    return true;
@@ -1017,6 +1038,11 @@ FitResult fit_skeleton(const PointCloud& cloud, const Skeleton& skeleton, const 
   for (std::size_t i = 0; i < swept.size(); ++i) {
     swept.node(static_cast<int>(i)).position += cloud.origin();
     res.slices[i].center += cloud.origin();
+    if (o.keep_inliers && res.slices[i].sampled) {
+      res.slices[i].plane_normal = work[i].axis;
+      res.slices[i].inlier_points = work[i].inliers;
+      for (Eigen::Vector3d& q : res.slices[i].inlier_points) q += cloud.origin();
+    }
   }
   res.skeleton = std::move(swept);
   // Statistics.
@@ -1162,6 +1188,24 @@ void report_fit(const FitResult& fit, Report& report) {
                           {"swept", std::isfinite(s) ? nlohmann::json(s) : nlohmann::json()}});
   }
   report.set("fit/residual/per_branch", per_branch);
+  // The slice table by verdict (median direct / swept residual, count): where the tree's ratio
+  // comes from (issue #15; docs/fit.md, Residuals). Unsampled and inside-branch slices are not
+  // in the table.
+  nlohmann::json by_verdict = nlohmann::json::object();
+  for (std::size_t v = 0; v < kVerdicts; ++v) {
+    const SweepVerdict verdict = static_cast<SweepVerdict>(v);
+    if (verdict == SweepVerdict::Unsampled || verdict == SweepVerdict::InsideBranch) continue;
+    std::vector<double> d, s;
+    for (const FitSlice& sl : fit.slices) {
+      if (sl.sampled && sl.verdict == verdict && std::isfinite(sl.swept_residual)) {
+        d.push_back(sl.direct_residual);
+        s.push_back(sl.swept_residual);
+      }
+    }
+    if (d.empty()) continue;
+    by_verdict[sweep_verdict_name(verdict)] = {{"count", d.size()}, {"direct", median_of(d)}, {"swept", median_of(s)}};
+  }
+  report.set("fit/residual/slice_by_verdict", by_verdict);
 }
 
 CylinderModel fit_cylinder_model(const FitResult& fit) {

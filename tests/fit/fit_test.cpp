@@ -148,8 +148,12 @@ TEST(Sweep, LateralFarThickerThanItsParentIsRejected) {
 TEST(Sweep, PipeModelRejectsThickLateralsWithFewPoorSamples) {
   HandSkeleton h = hand_skeleton();
   h.slices[static_cast<std::size_t>(h.a3)].sampled = false;  // A keeps two samples only
-  // ... and they are poor circles (40 % of the ring): the pipe model judges them.
-  for (int id : {h.a1, h.a1 + 1}) h.slices[static_cast<std::size_t>(id)].coverage = 0.4;
+  // ... and they are poor circles (40 % of the ring, 7.5 x the stem's 2 mm noise): the pipe
+  // model judges them.
+  for (int id : {h.a1, h.a1 + 1}) {
+    h.slices[static_cast<std::size_t>(id)].coverage = 0.4;
+    h.slices[static_cast<std::size_t>(id)].direct_residual = 0.015;
+  }
   const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
   // With fewer than 3 coherent samples A must also agree with its parent: A carries 3 m of the
   // 7.5 m beyond n3, so the pipe model gives r(n3) sqrt(3 / 7.5) = 5.9 cm; 11 cm is more than
@@ -158,6 +162,27 @@ TEST(Sweep, PipeModelRejectsThickLateralsWithFewPoorSamples) {
   EXPECT_TRUE(h.slices[static_cast<std::size_t>(h.a1)].added);
   EXPECT_NEAR(out.node(h.a1).radius, out.node(3).radius * std::sqrt(3.0 / 7.5), 1e-12);
   EXPECT_DOUBLE_EQ(out.node(h.a3).radius, 0.004);
+}
+
+TEST(Sweep, TightArcsOnALateralAreHeldToTheParentOnly) {
+  // The same two samples as one-sided arcs (40 % of the ring) that fit within the stem's noise
+  // (2 mm): the scan's word on the radius, held to the parent's radius (at most 1.25 x it), not
+  // to the pipe model's 5.9 cm (FitOptions::trust_arcs).
+  HandSkeleton h = hand_skeleton();
+  h.slices[static_cast<std::size_t>(h.a3)].sampled = false;
+  for (int id : {h.a1, h.a1 + 1}) h.slices[static_cast<std::size_t>(id)].coverage = 0.4;
+  const Skeleton out = sweep_radii(h.s, h.slices, FitOptions{});
+  EXPECT_EQ(h.slices[static_cast<std::size_t>(h.a1)].verdict, SweepVerdict::Kept);
+  EXPECT_FALSE(h.slices[static_cast<std::size_t>(h.a1)].added);
+  // 11 cm, thicker than the parent at the junction: 0.85 x its 9.3 cm (an axis not measured).
+  EXPECT_NEAR(out.node(h.a1).radius, FitOptions{}.child_ratio * out.node(3).radius, 1e-12);
+  FitOptions off;
+  off.trust_arcs = false;
+  HandSkeleton g = hand_skeleton();
+  g.slices[static_cast<std::size_t>(g.a3)].sampled = false;
+  for (int id : {g.a1, g.a1 + 1}) g.slices[static_cast<std::size_t>(id)].coverage = 0.4;
+  sweep_radii(g.s, g.slices, off);
+  EXPECT_EQ(g.slices[static_cast<std::size_t>(g.a1)].verdict, SweepVerdict::AbovePipe);
 }
 
 // A straight axis along z of n nodes 5 cm apart, every node sampled with radius r[k].

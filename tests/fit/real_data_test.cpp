@@ -249,6 +249,80 @@ TEST(RealData, UnkeptOneSidedArcsMoveTheAxisTowardsTheTrueOne) {
   EXPECT_LT(on.stats.slice_swept.median, 0.9 * off.stats.slice_swept.median);
 }
 
+// Median over the table's slices (sampled, not inside another branch) of the mean |rho_i - R|
+// of each slice's circle inliers about the TRUE cylinder (the z axis, radius R), over the
+// median direct residual: the floor of the residual table's ratio.
+double truth_ratio(const FitResult& f, double radius) {
+  std::vector<double> t, d;
+  for (const FitSlice& sl : f.slices) {
+    if (!sl.sampled || sl.verdict == SweepVerdict::InsideBranch || sl.inlier_points.empty()) continue;
+    double sum = 0;
+    for (const Eigen::Vector3d& q : sl.inlier_points) sum += std::abs(q.head<2>().norm() - radius);
+    t.push_back(sum / static_cast<double>(sl.inlier_points.size()));
+    d.push_back(sl.direct_residual);
+  }
+  auto med = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  return t.empty() ? NAN : med(t) / med(d);
+}
+
+TEST(RealData, OnAQuarterArcTheModelScoresAsTheTrueCylinder) {
+  // 90 degrees of a 12 cm trunk, 3 mm noise, the skeleton 6 cm off towards the scan. On the
+  // table's own points the TRUE cylinder gets 1.06 x the direct residual (a free circle fits
+  // its own noise a little better): far below 1.5. The model must get there too: with the
+  // swept radius (the axis' smoothed one) around the circle's own centre it got 1.44 x here
+  // (1.98 x in fit_bench; a short arc's centre and radius trade off); with its centre refitted
+  // for that radius, below 1.2 x.
+  Rng rng(25);
+  Surface s;
+  s.radius = 0.12;
+  s.arc = 90.0 * kPi / 180.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
+  const Skeleton sk = straight_skeleton(s, 0.05, 0.06 * towards_scan);
+  FitOptions o;
+  o.keep_inliers = true;
+  Report report;
+  const FitResult f = fit_skeleton(cloud, sk, o, Progress::silent(), report);
+  EXPECT_LT(truth_ratio(f, s.radius), 1.2);
+  EXPECT_LT(f.stats.slice_swept.median, 1.2 * f.stats.slice_direct.median);
+  EXPECT_NEAR(middle_radius(f), 0.12, 0.012);
+  o.refit_kept_centres = false;
+  const FitResult g = fit_skeleton(cloud, sk, o, Progress::silent(), report);
+  EXPECT_GT(g.stats.slice_swept.median, 1.3 * g.stats.slice_direct.median);
+}
+
+TEST(RealData, TheTrueCylinderIsTheTablesFloorOnNoisyOneSidedScans) {
+  // 140 degrees of a 20 cm trunk, 2.5 cm of noise (drone, airborne), leaves in the slab and the
+  // skeleton 10 cm off towards the scan: the true cylinder gets 1.32 x the direct fit (each free
+  // circle fits its own noise), the model at most 1.3 x.
+  Rng rng(26);
+  Surface s;
+  s.radius = 0.20;
+  s.noise = 0.025;
+  s.density = 400;
+  s.length = 4.0;
+  s.arc = 140.0 * kPi / 180.0;
+  PointCloud cloud;
+  add_surface(cloud, rng, s);
+  const std::size_t bark = cloud.size();
+  for (std::size_t i = 0; i < bark * 2 / 5; ++i) {
+    const double rr = rng.uniform(s.radius + 0.03, 0.7), phi = rng.uniform(0.0, 2 * kPi), z = rng.uniform(0.0, s.length);
+    cloud.add_world({rr * std::cos(phi), rr * std::sin(phi), z});
+  }
+  const Eigen::Vector3d towards_scan = Eigen::Vector3d::UnitY().cross(axis_dir(s)).normalized();
+  FitOptions o;
+  o.keep_inliers = true;
+  Report report;
+  const FitResult f = fit_skeleton(cloud, straight_skeleton(s, 0.1, 0.1 * towards_scan), o, Progress::silent(), report);
+  EXPECT_LT(truth_ratio(f, s.radius), 1.4);
+  EXPECT_LT(f.stats.slice_swept.median, 1.3 * f.stats.slice_direct.median);
+  EXPECT_NEAR(middle_radius(f), 0.20, 0.04);
+}
+
 TEST(ScanFoliage, CardsLieInTheLeafPointsPlanes) {
   // Leaves: 200 flat patches (5 cm, random orientation) of 20 points each. Every card's centre
   // lies near a leaf's points.

@@ -12,8 +12,9 @@
 //     moved onto the centre line through the circle centres; then the nodes whose branch
 //     direction (a chord over 2 r) differs from the skeleton edge by > 10 degrees are sampled
 //     again normal to the branch and the sweep re-run; finally the nodes whose circle was not
-//     kept move onto its arc (the centre of the circle of the swept radius through its points;
-//     docs/fit.md has the formulas).
+//     kept move onto its arc (the centre of the circle of the swept radius through its points),
+//     and so do kept circles' nodes where the swept radius is not the circle's (docs/fit.md has
+//     the formulas).
 //  3. residuals per slice, branch and tree, for the direct and the swept radii.
 #include <cstdint>
 #include <limits>
@@ -77,7 +78,17 @@ struct FitOptions {
   // its swept radius r fitted to that circle's points (fit_circle_centre), at most arc_shift x r,
   // the moves median-smoothed and interpolated along the axis (issue #15).
   bool recentre_arcs = true;
+  // A lateral's circle that passes the reliability tests except the coverage (a one-sided arc
+  // within the bark's noise, a shell) is held to its parent's radius only, as a reliable one,
+  // not to the pipe model's (issue #15: on the real scans most such arcs were `above_pipe`).
+  bool trust_arcs = true;
+  // A kept circle's node moves to the centre of the circle of its swept radius through the
+  // circle's inliers (the same centre-only fit; not smoothed along the axis).
+  bool refit_kept_centres = true;
   double arc_shift = 1.0;
+  // Keep each slice's circle inliers (FitSlice::inlier_points) for measuring other models on
+  // the residual table's own points (fit_bench --slices); off in the pipeline (memory).
+  bool keep_inliers = false;
   double tip_radius = 0.004;      // free ends taper to this (m)
   std::uint64_t seed = 1;
   bool parallel = true;           // nodes on several threads (same result either way)
@@ -122,6 +133,10 @@ struct FitSlice {
   double axis_inner = std::numeric_limits<double>::quiet_NaN();  // their lower quartile
   double axis_outer = std::numeric_limits<double>::quiet_NaN();  // their 90th percentile
   std::size_t axis_points = 0;
+  // With FitOptions::keep_inliers: the circle's inliers (world coordinates, on the cutting
+  // plane) that both residuals are measured on, and the plane's normal.
+  std::vector<Eigen::Vector3d> inlier_points;
+  Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
 };
 
 struct ResidualStats {
