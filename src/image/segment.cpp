@@ -53,6 +53,8 @@ constexpr double kRoiMarginFrac = 0.125;    // of the tree box: margin GrabCut s
 constexpr double kProfileRadiusFrac = 1.0 / 150;  // of the width: running maximum of the height profile
 constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this large after a valley is another tree
 constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
+constexpr double kMinPocketFrac = 0.001;    // of the photo: sky-coloured patches cut off from the sky (seen through
+                                            // a gap between crowns) at least this large are background
 constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
 
 using detail::mat_to_mask;
@@ -229,6 +231,22 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x)
         if (keep[static_cast<std::size_t>(labels.at<int>(y, x))] && skylike.at<std::uint8_t>(y, x)) sky.at<std::uint8_t>(y, x) = 255;
+  }
+
+  // Sky seen through gaps between crowns is cut off from the seeds: sky-coloured or cloud-like
+  // patches of some size are background too (they do not move the horizon: a white wall could be one).
+  cv::Mat pocket(H, W, CV_8U, cv::Scalar(0));
+  {
+    cv::Mat pl, pst, pc;
+    const int np = cv::connectedComponentsWithStats(skylike & ~sky, pl, pst, pc, 8, CV_32S);
+    // Sky colour, not only cloud-like white: the sun's glare inside a backlit crown stays tree.
+    std::vector<int> blue(static_cast<std::size_t>(np), 0);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (pl.at<int>(y, x) > 0 && dist.at<float>(y, x) < kSkyDistance) ++blue[static_cast<std::size_t>(pl.at<int>(y, x))];
+    for (int i = 1; i < np; ++i)
+      if (pst.at<int>(i, cv::CC_STAT_AREA) >= kMinPocketFrac * area && 2 * blue[static_cast<std::size_t>(i)] >= pst.at<int>(i, cv::CC_STAT_AREA))
+        pocket.setTo(255, pl == i);
   }
 
   // --- Horizon: the deepest sky reach anywhere, rising at most kHorizonSlope per column away from
@@ -526,6 +544,8 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
         else if (dx <= strip_half) v = cv::GC_PR_FGD;
         else if (dx <= margin_half) v = cv::GC_PR_BGD;
         else v = cv::GC_BGD;
+      } else if (pocket.at<std::uint8_t>(y, x)) {
+        v = cv::GC_BGD;
       } else if (tree.at<std::uint8_t>(y, x)) {
         const int f = forest_at(x);
         if (!in_crown) v = f >= 0 ? cv::GC_BGD : cv::GC_PR_BGD;
