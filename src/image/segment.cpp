@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <utility>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -55,6 +56,8 @@ constexpr double kValleyRiseFrac = 0.15;    // of the peak height: a rise this l
 constexpr double kMinSplitWidthFrac = 0.3;  // of the component's width: the narrowest tree split off it
 constexpr double kMinPocketFrac = 0.001;    // of the photo: sky-coloured patches cut off from the sky (seen through
                                             // a gap between crowns) at least this large are background
+constexpr double kMaxHoleFrac = 0.05;       // of the mask's area: enclosed holes up to this size are filled (sky
+                                            // seen through the crown: the mask is the crown's envelope)
 constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
 
 using detail::mat_to_mask;
@@ -235,18 +238,18 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
 
   // Sky seen through gaps between crowns is cut off from the seeds: sky-coloured or cloud-like
   // patches of some size are background too (they do not move the horizon: a white wall could be one).
-  cv::Mat pocket(H, W, CV_8U, cv::Scalar(0));
+  cv::Mat pocket_labels, pst, pc;
+  const int n_pockets = cv::connectedComponentsWithStats(skylike & ~sky, pocket_labels, pst, pc, 8, CV_32S);
+  std::vector<char> pocket_ok(static_cast<std::size_t>(n_pockets), 0);
   {
-    cv::Mat pl, pst, pc;
-    const int np = cv::connectedComponentsWithStats(skylike & ~sky, pl, pst, pc, 8, CV_32S);
     // Sky colour, not only cloud-like white: the sun's glare inside a backlit crown stays tree.
-    std::vector<int> blue(static_cast<std::size_t>(np), 0);
+    std::vector<int> blue(static_cast<std::size_t>(n_pockets), 0);
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x)
-        if (pl.at<int>(y, x) > 0 && dist.at<float>(y, x) < kSkyDistance) ++blue[static_cast<std::size_t>(pl.at<int>(y, x))];
-    for (int i = 1; i < np; ++i)
-      if (pst.at<int>(i, cv::CC_STAT_AREA) >= kMinPocketFrac * area && 2 * blue[static_cast<std::size_t>(i)] >= pst.at<int>(i, cv::CC_STAT_AREA))
-        pocket.setTo(255, pl == i);
+        if (pocket_labels.at<int>(y, x) > 0 && dist.at<float>(y, x) < kSkyDistance) ++blue[static_cast<std::size_t>(pocket_labels.at<int>(y, x))];
+    for (int i = 1; i < n_pockets; ++i)
+      pocket_ok[static_cast<std::size_t>(i)] = pst.at<int>(i, cv::CC_STAT_AREA) >= kMinPocketFrac * area &&
+                                               2 * blue[static_cast<std::size_t>(i)] >= pst.at<int>(i, cv::CC_STAT_AREA);
   }
 
   // --- Horizon: the deepest sky reach anywhere, rising at most kHorizonSlope per column away from
@@ -529,6 +532,25 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
       }
     }
   }
+  // A pocket inside the crown is sky seen through it (the mask is the crown's envelope); one that
+  // also borders the frame or something that is not this tree lies between it and a neighbour.
+  cv::Mat pocket(H, W, CV_8U, cv::Scalar(0));
+  {
+    std::vector<char> open(static_cast<std::size_t>(n_pockets), 0);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const int l = pocket_labels.at<int>(y, x);
+        if (l <= 0 || !pocket_ok[static_cast<std::size_t>(l)] || open[static_cast<std::size_t>(l)]) continue;
+        for (const auto [dx, dy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
+          const int xn = x + dx, yn = y + dy;
+          if (xn < 0 || yn < 0 || xn >= W || yn >= H || (pocket_labels.at<int>(yn, xn) != l && !tree.at<std::uint8_t>(yn, xn)))
+            open[static_cast<std::size_t>(l)] = 1;
+        }
+      }
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (open[static_cast<std::size_t>(pocket_labels.at<int>(y, x))]) pocket.at<std::uint8_t>(y, x) = 255;
+  }
   cv::Mat gc(H, W, CV_8U, cv::Scalar(cv::GC_BGD));
   cv::Mat before(H, W, CV_8U, cv::Scalar(0));
   for (int y = roi.y; y < roi.y + roi.height; ++y)
@@ -611,6 +633,16 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     fg = (l2 == best) & (best > 0 ? 255 : 0);
   }
   if (cv::countNonZero(fg) == 0) fg = before.clone();
+  {
+    cv::Mat hl, hst, hc;
+    const int nh = cv::connectedComponentsWithStats(fg == 0, hl, hst, hc, 4, CV_32S);
+    const double max_hole = kMaxHoleFrac * cv::countNonZero(fg);
+    for (int i = 1; i < nh; ++i) {
+      const int x0 = hst.at<int>(i, cv::CC_STAT_LEFT), y0 = hst.at<int>(i, cv::CC_STAT_TOP);
+      const bool border = x0 == 0 || y0 == 0 || x0 + hst.at<int>(i, cv::CC_STAT_WIDTH) == W || y0 + hst.at<int>(i, cv::CC_STAT_HEIGHT) == H;
+      if (!border && hst.at<int>(i, cv::CC_STAT_AREA) <= max_hole) fg.setTo(255, hl == i);
+    }
+  }
 
   // --- Confidence in [0, 1]: the product of what makes an automatic mask doubtful.
   //  * agreement: IoU of the colour/texture candidate with GrabCut's result (a large change means
