@@ -32,6 +32,7 @@ struct Scene {
   bool building = false;     // a beige wall with a dark roof line along the horizon behind the trunk
   bool fence = false;        // dark vertical slats along the horizon behind the trunk
   bool edge_tree = false;    // a tall tree cut by the left edge whose crown touches the centre one
+  bool low_branch = false;   // a leafy limb from the crown to the left edge: the sky under it is cut off
 };
 
 struct Generated {
@@ -128,6 +129,16 @@ Generated generate(const Scene& sc) {
     draw_tree(img, truth, cv::Point(200, 50), cv::Size(95, 100), 200, 18, sc, rng);
   else
     draw_tree(img, truth, cv::Point(200, 100), cv::Size(75, 60), 200, 16, sc, rng);
+  if (sc.low_branch) {
+    // Leaves like the crown's, from the trunk to the left edge in the lower half of the photo.
+    cv::Mat limb(kH, kW, CV_8U, cv::Scalar(0)), n(kH, kW, CV_32FC3), f;
+    limb(cv::Rect(0, 150, 205, 14)).setTo(255);
+    rng.fill(n, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(1));
+    cv::Mat leaves = cv::Mat(kH, kW, CV_32FC3, cv::Scalar(50, 110, 40)) + n * 28.0;
+    leaves.convertTo(f, CV_8UC3);
+    f.copyTo(img, limb);
+    truth |= limb;
+  }
   cv::Mat f;
   img.convertTo(f, CV_32FC3);
   f += sky_noise;
@@ -238,6 +249,20 @@ TEST(MaskSegment, CrownCutByTheFrame) {
   EXPECT_LT(r.confidence, segment(generate({})).confidence);
 }
 
+// Sky under a low limb that runs off the frame is cut off from the rest of the sky (no sky seed
+// reaches it): it is still background, not a part of the crown.
+TEST(MaskSegment, SkyCutOffUnderALowLimbIsBackground) {
+  Scene sc;
+  sc.low_branch = true;
+  const Generated g = generate(sc);
+  const PhotoSegmentation r = segment(g);
+  EXPECT_GE(mask_iou(r.mask, g.tree), 0.85);
+  int pocket = 0, inside = 0;
+  for (int y = 170; y < kHorizon - 5; ++y)
+    for (int x = 10; x < 180; ++x, ++pocket) inside += r.mask.at(x, y) ? 1 : 0;
+  EXPECT_LT(inside, pocket / 20) << inside << " of " << pocket << " sky pixels under the limb are in the mask";
+}
+
 TEST(MaskSegment, BoxUsesGrabCutFromTheBox) {
   const Generated g = generate({});
   MaskOptions mo;
@@ -310,6 +335,20 @@ TEST(MaskSegment, BoxAndPickFlags) {
   std::ifstream in(report);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("\"confidence\""), std::string::npos) << text;
+}
+
+// A real photo (shared data) where sky seen between the crown and a neighbour cut by the frame was
+// taken as crown (IoU 0.848 against the reference before the sky pockets were made background).
+TEST(MaskSegment, SharedPhotoSkyBetweenCrownsIsBackground) {
+  const std::string photo = test::shared_data("photos/urbanstreet_styphnolobium.png");
+  const std::string ref = test::shared_data("photos/masks/urbanstreet_styphnolobium.png");
+  TREERECON_REQUIRE_SHARED(photo);
+  TREERECON_REQUIRE_SHARED(ref);
+  const MaskResult r = extract_mask(photo);
+  const cv::Mat m = cv::imread(ref, cv::IMREAD_GRAYSCALE);
+  ASSERT_EQ(m.cols, r.mask.width);
+  ASSERT_EQ(m.rows, r.mask.height);
+  EXPECT_GE(mask_iou(r.mask, to_mask(m > 127)), 0.87);
 }
 
 // The real photos with reference masks (shared data): every one gives a mask or one clear error.
