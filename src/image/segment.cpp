@@ -58,6 +58,8 @@ constexpr double kMinPocketFrac = 0.001;    // of the photo: sky-coloured patche
                                             // a gap between crowns) at least this large are background
 constexpr double kMaxHoleFrac = 0.05;       // of the mask's area: enclosed holes up to this size are filled (sky
                                             // seen through the crown: the mask is the crown's envelope)
+constexpr double kAgreementFloor = 0.3;     // GrabCut / candidate IoU at which the confidence is 0
+constexpr double kFrameSideFactor = 0.9;    // confidence factor per side of the frame the mask touches (not the bottom)
 constexpr int kGrabCutSize = 200;           // px: longer side of the region GrabCut runs on (its graph cut is the slow part)
 
 using detail::mat_to_mask;
@@ -671,10 +673,12 @@ PhotoSegmentation segment_photo_scored(const RgbImage& photo, const std::string&
     sides += fb.x <= 0 ? 1 : 0;
     sides += fb.x + fb.width >= W ? 1 : 0;
     sides += fb.y <= 0 ? 1 : 0;
-    double c = std::clamp((agreement - 0.3) / 0.5, 0.0, 1.0);
+    // Agreement counts up to 1 (no plateau: among confident masks it still ranks them); a side of
+    // the frame is a weak cue (a crown cut by the frame is a correct mask of what is visible).
+    double c = std::clamp((agreement - kAgreementFloor) / (1.0 - kAgreementFloor), 0.0, 1.0);
     c *= std::clamp(separation / 0.7, 0.0, 1.0);
     c *= grounded ? 1.0 : 0.6;
-    c *= std::pow(0.8, sides);
+    c *= std::pow(kFrameSideFactor, sides);
     if (!options.pick && rivals > 1) c *= 0.85;
     result.confidence = std::clamp(c, 0.0, 1.0);
   }
