@@ -12,6 +12,7 @@ endif()
 option(TREERECON_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TREERECON_BUILD_BENCH "Build the Google Benchmark binaries" OFF)
 option(TREERECON_BUILD_FUZZ "Build libFuzzer targets (clang only)" OFF)
+option(TREERECON_BUILD_PYTHON "Build the Python module (needs python3-pybind11 and python3-dev)" ON)
 option(TREERECON_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -57,13 +58,36 @@ include(GrowthPresets)
 treerecon_embed_species(treerecon_growth ${CMAKE_CURRENT_SOURCE_DIR}/data/species)
 include(EmbedBinary)
 treerecon_embed_binary(treerecon_mesh ${CMAKE_CURRENT_SOURCE_DIR}/data/textures/bark.png bark_texture_png_data)
-treerecon_module(view DEPS treerecon::core treerecon::io treerecon::cloud treerecon::skeleton treerecon::sdf
+# One call per pipeline (include/treerecon/pipeline.h, issue #18): photo/mask/volume -> tree and
+# scan -> tree, for the CLI, the viewer and embedders.
+treerecon_module(pipeline DEPS treerecon::core treerecon::io treerecon::mesh treerecon::image treerecon::sdf
+                 treerecon::cloud treerecon::skeleton treerecon::growth treerecon::eval treerecon::fit)
+treerecon_module(view DEPS treerecon::pipeline treerecon::core treerecon::io treerecon::cloud treerecon::skeleton treerecon::sdf
                  treerecon::image treerecon::mesh treerecon::eval PkgConfig::HTTPLIB)
 include(TreereconViewer)
 treerecon_embed_viewer(treerecon_view)
 include(TreereconInstall)
 
 add_subdirectory(apps/treerecon)
+
+# The Python module (bindings/python): Debian's interpreter and pybind11; skipped when absent.
+if(TREERECON_BUILD_PYTHON AND NOT TREERECON_BUILD_FUZZ AND NOT TREERECON_SANITIZE)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python 3 COMPONENTS Interpreter Development.Module)
+  set(PYBIND11_FINDPYTHON ON)
+  if(Python_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
+  if(Python_FOUND AND pybind11_FOUND)
+    set(TREERECON_PYTHON_INSTALL_DIR
+        lib/python3/dist-packages CACHE STRING "Where `cmake --install` puts the Python module")
+    add_subdirectory(bindings/python)
+  else()
+    message(STATUS "treerecon: Python module skipped (needs python3-dev and python3-pybind11)")
+  endif()
+endif()
 
 if(TREERECON_BUILD_TESTS)
   enable_testing()

@@ -11,6 +11,7 @@ packages=(
   libembree-dev libosd-dev libqhull-dev
   libcpp-httplib-dev chromium
   munge slurmctld slurmd slurm-client
+  python3-dev python3-pybind11 python3-numpy python3-pytest
 )
 
 # The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.

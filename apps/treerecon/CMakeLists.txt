@@ -7,7 +7,7 @@
 # Scan commands: in both executables. Every other cmd_<verb>.cpp goes to treerecon-full only.
 set(scan_commands batch clean cloud edit eval fit info mesh segment skeleton)
 set(scan_modules treerecon::core treerecon::io treerecon::mesh treerecon::cloud treerecon::skeleton
-                 treerecon::eval treerecon::growth treerecon::fit)
+                 treerecon::eval treerecon::growth treerecon::fit treerecon::pipeline)
 
 set(scan_sources ${CMAKE_CURRENT_SOURCE_DIR}/fit_common.cpp ${CMAKE_CURRENT_SOURCE_DIR}/up_common.cpp)
 foreach(verb ${scan_commands})

@@ -7,24 +7,15 @@
 
 #include "command.h"
 #include "fit_common.h"
-#include "treerecon/cloud/clean.h"
-#include "treerecon/cloud/wood_leaf.h"
 #include "treerecon/core/error.h"
 #include "treerecon/core/file.h"
 #include "treerecon/io/classified_cloud_io.h"
 #include "treerecon/io/skeleton_io.h"
-#include "treerecon/skeleton/skeletonize.h"
+#include "treerecon/pipeline.h"
 
 namespace treerecon::cli {
 
 namespace {
-
-// Fewer wood points than this: the classification is not trusted and every point is fitted.
-constexpr std::size_t kMinWoodPoints = 200;
-// Statistical outlier removal keeps points within mean + 3 sd of the kNN distance (clean's own
-// default is 2 sd): the sparse returns at a crown's edge are leaves and twigs, which the leaf
-// cards explain; at 2 sd every scan lost 4-7 % of its points (issue #15, docs/real-scans.md).
-constexpr double kCloudSorStdRatio = 4.0;
 
 struct CloudArgs {
   std::string input, second, method = "graph", root, classes_out, leaves = "scan", season = "summer";
@@ -80,77 +71,20 @@ static const bool registered = register_command(
         if (!a->classes_out.empty() && file_extension(a->classes_out) != "ply") {
           throw InputError(a->classes_out, "--classes-out is written as .ply");
         }
-        SkeletonOptions so;
-        so.method = parse_skeleton_method(a->method);
-        so.seed = a->fit.seed;
-        if (!a->root.empty()) {
-          so.root = parse_root(a->root);
-          if (const auto f = units_factor(a->fit)) *so.root *= *f;
-        }
-        CleanInput first{read_cloud_in_metres(a->input, a->fit, ctx), a->input, 0};
-        // Z-up from here on; the second scan shares the first one's frame.
-        const UpFrame frame = turn_to_z_up(first.cloud, a->fit.up, a->input, ctx);
-        if (so.root) so.root = frame.to_z_up(*so.root);
-        if (a->second.empty()) keep_one_tree(first.cloud, a->input, so.root, a->fit.seed, ctx);  // plots: one tree
-        std::optional<CleanInput> second;
-        if (!a->second.empty()) {
-          second = CleanInput{read_cloud_in_metres(a->second, a->fit, ctx), a->second, 0};
-          frame.to_z_up(second->cloud);
-        }
-        CleanOptions co;
-        co.seed = a->fit.seed;
-        co.sor_std_ratio = kCloudSorStdRatio;
-        PointCloud clean = clean_point_cloud(std::move(first), std::move(second), co, ctx.progress, ctx.report);
-        // Wood and leaves: the skeleton and the cylinders are fitted to the wood only; the leaf
-        // points get leaf cards (--leaves scan); the outside accuracy is measured on both, and
-        // the fitted skeleton is pulled onto every point where it crosses a gap of the wood
-        // (fit_and_write). A skeleton of every point was measured worse on the shared clouds
-        // (issue #15, docs/real-scans.md): its branches into the foliage got pipe-model radii
-        // (invented area up on 8-11 of 15 clouds) and circles through leaves (median swept
-        // residual above 1.5x the direct one on all 15, was 12 of 15).
-        WoodLeafResult classes;
-        {
-          auto s = ctx.report.stage("classify");
-          WoodLeafOptions wo;
-          wo.seed = a->fit.seed;
-          classes = classify_wood_leaf(clean, wo, ctx.progress);
-          ctx.report.set("classes/stem_base_to_wood", stem_base_to_wood(clean, classes));
-          ctx.report.set("classes/wood", classes.wood);
-          ctx.report.set("classes/leaf", classes.leaf);
-        }
-        PointCloud wood = clean;
-        if (classes.leaf > 0 && classes.wood >= kMinWoodPoints) {
-          wood.filter(classes.wood_mask());
-        } else if (classes.leaf > 0) {
-          ctx.progress.warn(a->input + ": only " + std::to_string(classes.wood) +
-                            " points look like wood; fitting branches to every point");
-        }
-        ScanLeaves leaves;
-        leaves.cloud = &clean;
-        leaves.season = season;
-        if (a->leaves == "scan") {
-          leaves.leaf.resize(clean.size());
-          for (std::size_t i = 0; i < clean.size(); ++i) leaves.leaf[i] = classes.classes[i] == kLeafClass;
-        }
-        const bool wood_only = wood.size() < clean.size();
-        try {
-          const Skeleton skeleton = skeletonize(wood, a->input, so, ctx.progress, ctx.report);
-          fit_and_write(wood, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
-        } catch (const InputError& e) {
-          // The wood alone may be too little to fit (a few scattered linear bits of a bare,
-          // smooth stem): then every point is fitted, as without the classification.
-          if (!wood_only) throw;
-          ctx.progress.warn(a->input + ": the " + std::to_string(wood.size()) +
-                            " wood points could not be fitted alone (" + e.what() + "); fitting every point");
-          ctx.report.set("classes/fitted_every_point", true);
-          const Skeleton skeleton = skeletonize(clean, a->input, so, ctx.progress, ctx.report);
-          fit_and_write(clean, skeleton, a->input, a->input + " (skeleton)", a->fit, ctx, frame, &leaves);
-        }
+        CloudOptions co = cloud_options(a->fit, ctx);
+        co.method = parse_skeleton_method(a->method);
+        if (!a->root.empty()) co.root = parse_root(a->root);
+        co.leaves = a->leaves == "scan";
+        co.season = season;
+        PointCloud first = read_cloud(a->input, ctx);
+        const CloudTree t = a->second.empty()
+                                ? tree_from_cloud(std::move(first), co, a->input, ctx.progress, &ctx.report)
+                                : tree_from_scans(std::move(first), read_cloud(a->second, ctx), co, a->input, a->second,
+                                                  ctx.progress, &ctx.report);
+        write_tree(t, a->fit, ctx);
         if (!a->classes_out.empty()) {
           auto s = ctx.report.stage("write classes");
-          PointCloud classified = clean;  // in the input's frame
-          frame.from_z_up(classified);
-          write_classified_point_cloud(a->classes_out, classified, classes.classes);
+          write_classified_point_cloud(a->classes_out, t.cleaned, t.classes.classes);  // in the input's frame
         }
       };
     });

@@ -24,17 +24,15 @@ static const bool registered = register_command(
       add_fit_options(sub, a->fit);
       return [a](Context& ctx) {
         check_fit_args(a->fit);
-        PointCloud cloud = read_cloud_in_metres(a->cloud, a->fit, ctx);
-        const UpFrame frame = turn_to_z_up(cloud, a->fit.up, a->cloud, ctx);
+        PointCloud cloud = read_cloud(a->cloud, ctx);
         Skeleton skeleton;
         {
           auto s = ctx.report.stage("read");
           skeleton = read_skeleton(a->skeleton);
         }
-        if (const auto f = units_factor(a->fit); f && *f != 1.0) scale_skeleton(skeleton, *f);
-        frame.to_z_up(skeleton);  // the skeleton is in the cloud's frame
-        check_skeleton_matches(cloud, skeleton, a->skeleton);
-        fit_and_write(cloud, skeleton, a->cloud, a->skeleton, a->fit, ctx, frame);
+        write_tree(fit_tree(std::move(cloud), std::move(skeleton), cloud_options(a->fit, ctx), a->cloud, a->skeleton,
+                            ctx.progress, &ctx.report),
+                   a->fit, ctx);
       };
     });
 

@@ -18,7 +18,7 @@ const bool registered = register_command(
           auto s = ctx.report.stage("read");
           v = load_volume(*volume_path);
         }
-        grow_and_write(v, std::nullopt, *volume_path, *a, ctx);
+        write_grown_tree(tree_from_volume(v, grow_options(*a, ctx), *volume_path, ctx.progress, &ctx.report), *a, ctx);
       };
     });
 

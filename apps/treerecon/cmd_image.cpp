@@ -1,10 +1,7 @@
 // treerecon image INPUT -o TREE.glb: one photo (or mask) -> volume -> growth -> tree mesh.
-#include <filesystem>
-
 #include "grow_common.h"
 #include "mask_common.h"
-#include "treerecon/image/mask.h"
-#include "treerecon/sdf/volume.h"
+#include "treerecon/pipeline.h"
 
 namespace treerecon::cli {
 namespace {
@@ -31,33 +28,14 @@ const bool registered = register_command(
           ->default_val("silhouette");
       return [a, input, height, force_mask, mask_args, mask_out](Context& ctx) {
         check_grow_outputs(*a);
-        ctx.progress.begin("image: silhouette");
-        MaskOptions mo;
-        mo.force_mask = *force_mask;
-        apply_mask_options(*mask_args, mo);
-        MaskResult mr = extract_mask(*input, mo, &ctx.report);
-        for (const auto& w : mr.warnings) ctx.progress.warn(*input + ": " + w);
-        report_mask_confidence(mr, *input, ctx);
-        if (!mask_out->empty()) write_png(*mask_out, mr.mask);
-        ctx.progress.begin("image: volume");
-        VolumeOptions vo;
-        vo.height_m = *height;
-        Volume v = build_volume(mr.mask, vo, *input, &ctx.report);
-        v.source.path = std::filesystem::path(*input).filename().string();
-        v.source.mode = mr.mode;
-        ctx.progress.end();
-        ctx.report.set("input/mode", mr.mode);
-        ctx.report.set("volume/primitives", v.primitives().size());
-        ctx.report.set("volume/silhouette_complete", v.silhouette_complete);
-        // A drawn mask with several trees on the same ground: grow each (a photo's segmentation
-        // has already picked one tree; --pick chooses another).
-        std::vector<Mask> others;
-        if (!mr.from_photo && a->tree == "silhouette") others = other_trees_in_mask(mr.raw, mr.mask);
-        if (!others.empty())
-          ctx.progress.warn(*input + ": the mask shows " + std::to_string(1 + others.size()) +
-                            " trees standing on the same ground: grew each from its own silhouette (the volume is "
-                            "the largest's)");
-        grow_and_write(v, mr.mask, *input, *a, ctx, others);
+        PhotoOptions po;
+        po.mask.force_mask = *force_mask;
+        apply_mask_options(*mask_args, po.mask);
+        po.volume.height_m = *height;
+        po.grow = grow_options(*a, ctx);
+        const PhotoTree t = tree_from_photo(*input, po, ctx.progress, &ctx.report);
+        if (!mask_out->empty()) write_png(*mask_out, t.mask->mask);
+        write_grown_tree(t, *a, ctx);
       };
     });
 

@@ -7,7 +7,6 @@
 #include <thread>
 
 #include "command.h"
-#include "grow_common.h"
 #include "treerecon/core/error.h"
 #include "treerecon/view/server.h"
 
@@ -54,21 +53,6 @@ const bool registered = register_command(
         o.output_dir = a->output_dir;
         o.max_upload_bytes = static_cast<std::size_t>(a->max_upload_mb * 1024 * 1024);
         o.quiet = ctx.global.quiet;
-        const GlobalOptions global = ctx.global;
-        // The same growth code as `treerecon grow` and `treerecon image`.
-        o.grow = [global](const Volume& volume, const std::optional<Mask>& mask, const std::string& source,
-                          const ViewGrowRequest& request, const std::string& output, Progress& progress, Report& report) {
-          GrowArgs g;
-          g.output = output;
-          g.species = request.species;
-          g.season = request.season;
-          g.seed = request.seed;
-          check_grow_outputs(g);
-          GlobalOptions quiet = global;
-          quiet.quiet = true;
-          Context c{quiet, progress, report};
-          grow_and_write(volume, mask, source, g, c);
-        };
         ViewServer server(a->files, o);
         server.bind();
         stop_requested = 0;

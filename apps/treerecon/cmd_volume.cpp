@@ -1,7 +1,6 @@
 // treerecon volume: photo or mask -> bounding volume (VOLUME.json), with optional mask, preview,
 // shader and mesh outputs.
 #include <cstdio>
-#include <filesystem>
 #include <optional>
 
 #include "command.h"
@@ -10,6 +9,7 @@
 #include "treerecon/core/file.h"
 #include "treerecon/image/mask.h"
 #include "treerecon/io/mesh_io.h"
+#include "treerecon/pipeline.h"
 #include "treerecon/sdf/glsl.h"
 #include "treerecon/sdf/meshing.h"
 #include "treerecon/sdf/render.h"
@@ -94,14 +94,9 @@ const bool registered = register_command(
           const std::string ext = file_extension(a->mesh);
           if (ext != "obj" && ext != "glb" && ext != "ply") throw InputError(a->mesh, "--mesh must end in .obj, .glb or .ply");
         }
-        ctx.progress.begin("volume: silhouette");
         MaskOptions mo;
         mo.force_mask = a->force_mask;
         apply_mask_options(a->mask, mo);
-        MaskResult mr = extract_mask(a->input, mo, &ctx.report);
-        for (const auto& w : mr.warnings) ctx.progress.warn(a->input + ": " + w);
-        report_mask_confidence(mr, a->input, ctx);
-        ctx.progress.begin("volume: primitives");
         VolumeOptions vo;
         vo.height_m = a->height;
         vo.kind = kind;
@@ -109,10 +104,10 @@ const bool registered = register_command(
         vo.blend_m = a->blend;
         vo.asymmetry = {a->seed, a->asymmetry};
         vo.edges = a->edges == "outer" ? EdgeRule::Outer : EdgeRule::Fit;
-        SilhouetteAnalysis sa;
-        Volume v = build_volume(mr.mask, vo, a->input, &ctx.report, &sa);
-        v.source.path = std::filesystem::path(a->input).filename().string();
-        v.source.mode = mr.mode;
+        const PhotoVolume pv = volume_from_photo(a->input, mo, vo, ctx.progress, &ctx.report, "volume");
+        const MaskResult& mr = pv.mask;
+        const Volume& v = pv.volume;
+        const SilhouetteAnalysis& sa = pv.analysis;
         if (!v.silhouette_complete)
           ctx.progress.warn(a->input + ": the silhouette touches the image border, so the tree is cut off; the volume ends there");
         {

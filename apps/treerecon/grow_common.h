@@ -1,13 +1,10 @@
 #pragma once
-// Shared by `treerecon image` and `treerecon grow`: grow a tree in a bounding volume, mesh it
-// (bark by the tube mesher, leaf cards), measure it and write every requested output.
-#include <optional>
+// Shared by `treerecon image` and `treerecon grow`: the growth options and the outputs of a
+// grown tree (the growth and meshing are tree_from_volume, pipeline.h).
 #include <string>
-#include <vector>
 
 #include "command.h"
-#include "treerecon/image/image.h"
-#include "treerecon/sdf/volume.h"
+#include "treerecon/pipeline.h"
 
 namespace treerecon::cli {
 
@@ -28,16 +25,9 @@ struct GrowArgs {
 void add_grow_options(CLI::App& sub, GrowArgs& args);
 // Checks the output names before any work, so a bad name fails fast and writes nothing.
 void check_grow_outputs(const GrowArgs& args);
-// `mask`: the input silhouette when there is one (the IoU target is measured against it).
-// `other_trees`: further trees of a drawn mask (other_trees_in_mask), each grown from its own
-// silhouette in the same frame and written with the main one (silhouette trees only).
-void grow_and_write(const Volume& volume, const std::optional<Mask>& mask, const std::string& source,
-                    const GrowArgs& args, Context& ctx, const std::vector<Mask>& other_trees = {});
-
-// The other trees of a drawn mask: components of `raw` (the mask before clean_mask kept one
-// tree) that are not part of `kept`, cover at least 1 % of the drawing, stand on the same ground
-// (their lowest row within 2 % of the height of the kept tree's) and are at least 40 px tall.
-// One mask per tree, largest first.
-std::vector<Mask> other_trees_in_mask(const Mask& raw, const Mask& kept);
+// The library's options; the silhouette IoU is measured only for --report.
+GrowOptions grow_options(const GrowArgs& args, const Context& ctx);
+// Writes every requested output of `tree` (volume, splines, preview, meshes) and the summary line.
+void write_grown_tree(const PhotoTree& tree, const GrowArgs& args, Context& ctx);
 
 }  // namespace treerecon::cli

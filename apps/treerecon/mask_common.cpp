@@ -1,7 +1,6 @@
 #include "mask_common.h"
 
 #include <charconv>
-#include <cstdio>
 
 #include "treerecon/core/error.h"
 #include "treerecon/image/grabcut.h"
@@ -29,16 +28,6 @@ void apply_mask_options(const MaskArgs& args, MaskOptions& options) {
     options.pick = std::array<int, 2>{v[0], v[1]};
   }
   if (options.box && options.pick) throw InputError("--pick", "give either --box or --pick, not both");
-}
-
-void report_mask_confidence(const MaskResult& result, const std::string& input, Context& ctx) {
-  ctx.report.set("mask/confidence", result.confidence);
-  if (!result.from_photo || result.confidence >= kLowMaskConfidence) return;
-  char c[16];
-  std::snprintf(c, sizeof c, "%.2f", result.confidence);
-  ctx.progress.warn(input + ": the automatic mask is uncertain (confidence " + c +
-                    "): check it with --mask-out, or give --box X0,Y0,X1,Y1, --pick X,Y, or draw one in `treerecon view " +
-                    input + "`");
 }
 
 }  // namespace treerecon::cli

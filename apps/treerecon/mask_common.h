@@ -1,6 +1,5 @@
 #pragma once
-// --box X0,Y0,X1,Y1 and --pick X,Y for the photo commands (image, volume), and the report of the
-// automatic mask's confidence with the warning that says what to do when it is low.
+// --box X0,Y0,X1,Y1 and --pick X,Y for the photo commands (image, volume).
 #include <string>
 
 #include "command.h"
@@ -15,7 +14,5 @@ struct MaskArgs {
 void add_mask_options(CLI::App& sub, MaskArgs& args);
 // Parses the options into `options` (throws InputError naming --box or --pick).
 void apply_mask_options(const MaskArgs& args, MaskOptions& options);
-// Writes mask/confidence to the report and warns when an automatic mask is uncertain.
-void report_mask_confidence(const MaskResult& result, const std::string& input, Context& ctx);
 
 }  // namespace treerecon::cli

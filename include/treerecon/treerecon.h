@@ -58,6 +58,7 @@
 #include "treerecon/growth/preview.h"
 #include "treerecon/growth/silhouette_tree.h"
 #include "treerecon/growth/splines.h"
+#include "treerecon/pipeline.h"
 #include "treerecon/mesh/tube_mesher.h"
 #include "treerecon/synth/dataset.h"
 #include "treerecon/synth/plot.h"

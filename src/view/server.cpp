@@ -28,6 +28,7 @@
 #include "treerecon/io/mesh_io.h"
 #include "treerecon/io/point_cloud_io.h"
 #include "treerecon/io/skeleton_io.h"
+#include "treerecon/pipeline.h"
 #include "treerecon/sdf/glsl.h"
 #include "treerecon/skeleton/skeletonize.h"
 #include "view/assets.h"
@@ -968,24 +969,30 @@ int ViewServer::Impl::run_task(const nlohmann::json& body) {
       if (f.kind == ViewFileKind::Volume) {
         v = load_volume(f.path);
       } else {
-        progress.begin("image: silhouette");
+        // The same sequence as `treerecon image` (pipeline.h), warnings included.
         MaskOptions mo;
         mo.force_mask = force_mask;
-        MaskResult mr = extract_mask(f.path, mo, &report);
-        progress.begin("image: volume");
         VolumeOptions vo;
         vo.height_m = height;
-        v = build_volume(mr.mask, vo, f.path, &report);
-        v.source.path = fs::path(f.path).filename().string();
-        v.source.mode = mr.mode;
-        progress.end();
-        write_png(mask_out, mr.mask);
+        PhotoVolume pv = volume_from_photo(f.path, mo, vo, progress, &report);
+        v = std::move(pv.volume);
+        write_png(mask_out, pv.mask.mask);
         save_volume(volume_out, v);
         outputs.push_back(add_file(mask_out, true, ViewFileKind::Image));
         outputs.push_back(add_file(volume_out, true, ViewFileKind::Volume));
-        mask = std::move(mr.mask);
+        mask = std::move(pv.mask.mask);
       }
-      options.grow(v, mask, f.path, g, out, progress, report);
+      if (options.grow_function) {
+        options.grow_function(v, mask, f.path, g, out, progress, report);
+      } else {
+        GrowOptions go;
+        go.species = g.species;
+        go.season = parse_season(g.season);
+        go.seed = g.seed;
+        const PhotoTree t = tree_from_volume(v, go, f.path, progress, &report, mask ? &*mask : nullptr);
+        auto s = report.stage("write");
+        write_meshes(out, t.lods);
+      }
       outputs.push_back(add_file(out, true, ViewFileKind::Mesh));
       return outputs;
     });

@@ -80,7 +80,7 @@ class ViewMaskTool : public ::testing::Test {
     o.output_dir = (dir_ / "out").string();
     o.quiet = true;
     // Stands in for the growth code: records the mask it was given and writes a placeholder.
-    o.grow = [this](const Volume&, const std::optional<Mask>& mask, const std::string&, const ViewGrowRequest&,
+    o.grow_function = [this](const Volume&, const std::optional<Mask>& mask, const std::string&, const ViewGrowRequest&,
                     const std::string& output, Progress&, Report&) {
       grown_mask_ = mask ? mask->count() : 0;
       write_file_atomically(output, [](std::ostream& s) { s << "glTF"; });

@@ -273,7 +273,8 @@ TEST_F(ViewServerTest, MalformedRequestsGet4xxNeverACrash) {
   EXPECT_EQ(post("/api/edit", R"({"skeleton": "skeleton_y.json", "edits": {"edits": [{"op": "drag", "node": 999, "to": [0, 0, 0]}]}})"), 422);
   EXPECT_EQ(post("/api/run", R"({"task": "fly", "input": "skeleton_y.json", "output": "x.json"})"), 400);
   EXPECT_EQ(post("/api/run", R"({"task": "skeleton", "input": "skeleton_y.json", "output": "x.json"})"), 400);
-  EXPECT_EQ(post("/api/run", R"({"task": "grow", "input": "tree_mask.png", "output": "t.glb"})"), 501);  // no grow function
+  EXPECT_EQ(post("/api/run", R"({"task": "grow", "input": "tree_mask.png", "output": "t.glb", "species": "a.json"})"),
+            400);  // presets only
   EXPECT_EQ(get_status("/api/job?id=abc"), 400);
   EXPECT_EQ(get_status("/api/job?id=12345"), 404);
   // Still serving.

@@ -50,9 +50,9 @@ struct ViewGrowRequest {
   std::string season = "summer";
   std::uint64_t seed = 1;
 };
-// Grows a tree in `volume` and writes it to `output` (.glb). The CLI passes the same code as
-// `treerecon grow`/`image` (apps/treerecon/grow_common.cpp); `mask` is the silhouette when the
-// volume was built from a photo or mask.
+// Grows a tree in `volume` and writes it to `output` (.glb), in place of the library's
+// tree_from_volume (pipeline.h), which the server calls when none is set (tests stand in a
+// stub); `mask` is the silhouette when the volume was built from a photo or mask.
 using ViewGrowFunction = std::function<void(const Volume& volume, const std::optional<Mask>& mask,
                                             const std::string& source, const ViewGrowRequest& request,
                                             const std::string& output, Progress& progress, Report& report)>;
@@ -62,7 +62,8 @@ struct ViewServerOptions {
   std::string output_dir = ".";                 // run outputs, saves and uploads go here
   std::size_t max_upload_bytes = 64u << 20;     // request bodies above this get 413
   std::size_t max_request_points = 20'000'000;  // clouds above this are refused (memory)
-  ViewGrowFunction grow;                        // unset: grow requests get 501
+  bool grow = true;                             // false: grow requests get 501
+  ViewGrowFunction grow_function;               // unset: tree_from_volume (pipeline.h)
   bool quiet = false;                           // no request log on stderr
 };
 
