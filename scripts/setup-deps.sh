@@ -13,6 +13,9 @@ packages=(
   munge slurmctld slurmd slurm-client
   python3-dev python3-pybind11 python3-numpy python3-pytest
 )
+# Blender (~300 MB) for the add-on's headless test (bindings/blender): only on request, so CI
+# stays light; without it the ctest test blender_addon is skipped.
+if [ "${TREERECON_WITH_BLENDER:-0}" = 1 ]; then packages+=(blender); fi
 
 # The Khronos glTF validator (npm) for the .glb tests; optional: without node they skip.
 validator_dir="$(cd "$(dirname "$0")/.." && pwd)/tools/gltf-validator"

@@ -12,3 +12,19 @@ if(TREERECON_BUILD_TESTS)
   set_tests_properties(python_module PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};TREERECON_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
                                                 TIMEOUT 600)
 endif()
+
+# The Blender add-on (bindings/blender) headless, where Blender is installed (Debian's blender
+# runs the system Python, so it imports this module); skipped otherwise.
+if(TREERECON_BUILD_TESTS)
+  find_program(TREERECON_BLENDER blender)
+  if(TREERECON_BLENDER)
+    add_test(NAME blender_addon
+             COMMAND ${TREERECON_BLENDER} --background --factory-startup --python-exit-code 1
+                     --python ${PROJECT_SOURCE_DIR}/tests/blender/test_addon.py -- ${PROJECT_SOURCE_DIR})
+    set_tests_properties(blender_addon PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" TIMEOUT 600
+                                                  PASS_REGULAR_EXPRESSION "blender add-on test passed")
+  else()
+    add_test(NAME blender_addon COMMAND ${CMAKE_COMMAND} -E echo "SKIP: blender not found")
+    set_tests_properties(blender_addon PROPERTIES DISABLED TRUE)
+  endif()
+endif()

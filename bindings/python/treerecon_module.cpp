@@ -252,6 +252,20 @@ PYBIND11_MODULE(treerecon, m) {
         if (i >= t.lods.size()) throw py::index_error("no such level of detail");
         return py::make_tuple(vertices_of(t.lods[i]), faces_of(t.lods[i]));
       }, "(vertices, faces) of level of detail i")
+      .def("parts", [](const PyTree& t, std::size_t i) {
+        if (i >= t.lods.size()) throw py::index_error("no such level of detail");
+        const Mesh& mesh = t.lods[i];
+        py::list out;  // (material name, first face, face count), e.g. ("bark", 0, 5000)
+        if (mesh.submeshes.empty()) {
+          out.append(py::make_tuple(mesh.materials.empty() ? std::string() : mesh.materials.front().name, 0,
+                                    mesh.indices.size() / 3));
+        }
+        for (const Submesh& s : mesh.submeshes) {
+          const std::string name = s.material < mesh.materials.size() ? mesh.materials[s.material].name : std::string();
+          out.append(py::make_tuple(name, s.first_index / 3, s.index_count / 3));
+        }
+        return out;
+      }, "[(material, first face, face count)] of level of detail i")
       .def_property_readonly("skeleton", [](const PyTree& t) { return skeleton_of(t.skeleton); },
                              "dict: nodes (N x 3), parents (N, -1 for the root), radii (N)")
       .def_property_readonly("cylinders", [](const PyTree& t) { return cylinders_of(t.cylinders); },
