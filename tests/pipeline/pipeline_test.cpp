@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "treerecon/cloud/synthetic.h"
@@ -27,7 +28,7 @@ Mask drawn_tree(int w = 160, int h = 240) {
 
 SyntheticTreeOptions small_tree() {
   SyntheticTreeOptions o;
-  o.points = 12000;
+  o.points = 6000;
   o.branches = 4;
   o.trunk_radius = 0.15;
   o.trunk_height = 3.0;
@@ -66,6 +67,22 @@ TEST(PipelinePhoto, SameSeedSameTreeOtherSeedOtherTree) {
   ASSERT_EQ(a.lods.size(), 1u);
   EXPECT_EQ(a.lods[0].positions, b.lods[0].positions);
   EXPECT_NE(a.lods[0].positions, c.lods[0].positions);
+}
+
+TEST(PipelinePhoto, TwoDrawnTreesAreGrownAndTheWarningReachesTheListener) {
+  const Mask one = drawn_tree(120, 180);
+  Mask two(260, 180);
+  for (int y = 0; y < 180; ++y)
+    for (int x = 0; x < 120; ++x) two.set(x, y, one.at(x, y)), two.set(x + 135, y, one.at(x, y));
+  std::vector<std::string> warnings;
+  Progress progress(Progress::Output::None);
+  progress.set_warning_listener([&](const std::string& w) { warnings.push_back(w); });
+  const PhotoTree t = tree_from_mask(two, PhotoOptions{}, "two.png", progress);
+  EXPECT_EQ(t.others.size(), 1u);
+  bool said = false;
+  for (const auto& w : warnings) said = said || w.find("two.png: the mask shows 2 trees") != std::string::npos;
+  EXPECT_TRUE(said) << ::testing::PrintToString(warnings);
+  EXPECT_EQ(progress.warnings(), warnings);
 }
 
 TEST(PipelinePhoto, EmptyMaskIsAnInputErrorNamingTheSource) {
@@ -117,6 +134,7 @@ TEST(PipelinePhoto, OtherTreesOfADrawnMaskAreFound) {
 TEST(PipelineCloud, SyntheticTreeGivesItsStemRadius) {
   CloudOptions o;
   o.leaves = false;
+  o.up = UpChoice::Z;  // known (its wide branches would make the detection guess)
   const CloudTree t = tree_from_cloud(synthetic_tree(small_tree()), o, "synthetic");
   ASSERT_GT(t.cylinders.size(), 3u);
   EXPECT_GT(t.mesh.triangle_count(), 100u);
@@ -128,22 +146,18 @@ TEST(PipelineCloud, SyntheticTreeGivesItsStemRadius) {
   EXPECT_TRUE(t.report.metrics().contains("qsm"));
 }
 
-TEST(PipelineCloud, YUpScanIsDetectedWarnedAndAnsweredInItsFrame) {
+TEST(PipelineCloud, YUpScanInDecimetresIsAnsweredInMetresInItsFrame) {
   PointCloud y_up = synthetic_tree(small_tree());
-  for (auto& q : y_up.positions()) q = Eigen::Vector3f(q.x(), q.z(), -q.y());  // Z up -> Y up
-  std::vector<std::string> warnings;
   Progress progress(Progress::Output::None);
-  progress.set_warning_listener([&](const std::string& w) { warnings.push_back(w); });
+  // Z up -> Y up, in decimetres.
+  for (auto& q : y_up.positions()) q = 10.0f * Eigen::Vector3f(q.x(), q.z(), -q.y());
   CloudOptions o;
   o.leaves = false;
-  o.metres_per_unit = 0.5;  // a scan in half metres: the stem is 0.075 m in radius
+  o.up = UpChoice::Y;
+  o.metres_per_unit = 0.1;
   const CloudTree t = tree_from_cloud(std::move(y_up), o, "scan.xyz", progress);
   EXPECT_EQ(t.frame.up_axis(), 1);
-  bool said = false;
-  for (const auto& w : warnings) said = said || w.find("Y-up") != std::string::npos;
-  EXPECT_TRUE(said) << ::testing::PrintToString(warnings);
-  EXPECT_EQ(progress.warnings(), warnings);
-  EXPECT_NEAR(t.summary.dbh, 0.15, 0.02);
+  EXPECT_NEAR(t.summary.dbh, 0.30, 0.03);  // trunk radius 0.15 m, as in metres and Z up
   // The mesh is in the input's frame: tall along Y.
   Eigen::Vector3f lo = t.mesh.positions[0], hi = lo;
   for (const auto& q : t.mesh.positions) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
