@@ -70,7 +70,13 @@ include(TreereconInstall)
 
 add_subdirectory(apps/treerecon)
 
+if(TREERECON_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
 # The Python module (bindings/python): Debian's interpreter and pybind11; skipped when absent.
+# After enable_testing(): its pytest and Blender tests are ctest tests.
 if(TREERECON_BUILD_PYTHON AND NOT TREERECON_BUILD_FUZZ AND NOT TREERECON_SANITIZE)
   if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python_EXECUTABLE /usr/bin/python3)
@@ -89,10 +95,6 @@ if(TREERECON_BUILD_PYTHON AND NOT TREERECON_BUILD_FUZZ AND NOT TREERECON_SANITIZ
   endif()
 endif()
 
-if(TREERECON_BUILD_TESTS)
-  enable_testing()
-  add_subdirectory(tests)
-endif()
 if(TREERECON_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
