@@ -185,9 +185,6 @@ std::vector<Eigen::Vector3d> parent_axis(const Tree& t, int junction, int skip, 
 // bins) is long but never leaves the parent. The reach limit is tighter than the length limit,
 // so real twigs at narrow angles stay (measured on the accuracy set's growth trees: 2.5 steps
 // cost 1 % of recall, 1 step nothing).
-// The parent's axis examined for its thickness: this many node spacings either side of the junction.
-constexpr double kThinParentSpanSteps = 2.0;
-
 void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
   for (int pass = 0; pass < 8; ++pass) {
     struct Spur {
@@ -222,23 +219,12 @@ void prune_spurs(Tree& t, const KdTree& cloud_tree, const FinishOptions& o) {
       const auto [index, d2] = cloud_tree.nearest(t.pos[static_cast<std::size_t>(s.junction)].cast<float>());
       (void)index;
       const double r = std::sqrt(static_cast<double>(d2));
-      // The node-spacing parts of both limits are for the bins' arcs, which only thick parents
-      // make (FinishOptions::spur_thin_parent_steps). The parent's thickness: the largest
-      // nearest-point distance along its axis near the junction (a junction node itself can sit
-      // near the surface of a thick parent, where its own nearest point is close).
-      double scale = 1.0;
-      if (o.spur_thin_parent_steps > 0) {
-        double r_parent = r;
-        for (const auto& q : parent_axis(t, s.junction, s.first, kThinParentSpanSteps * o.node_spacing, subtree))
-          r_parent = std::max(r_parent, std::sqrt(static_cast<double>(cloud_tree.nearest(q.cast<float>()).second)));
-        scale = std::min(1.0, r_parent / (o.spur_thin_parent_steps * o.node_spacing));
-      }
-      const double limit = o.spur_factor * r + scale * o.spur_steps * o.node_spacing;
+      const double limit = o.spur_factor * r + o.spur_steps * o.node_spacing;
       bool spur = s.length < limit;
       if (!spur) {
         const std::vector<Eigen::Vector3d> axis = parent_axis(t, s.junction, s.first, s.length + r, subtree);
         double reach = 0;
-        const double reach_limit = o.spur_factor * r + scale * o.spur_reach_steps * o.node_spacing;
+        const double reach_limit = o.spur_factor * r + o.spur_reach_steps * o.node_spacing;
         for (int cur = s.tip; cur != s.junction && reach < reach_limit; cur = t.parent[static_cast<std::size_t>(cur)]) {
           const Eigen::Vector3d& q = t.pos[static_cast<std::size_t>(cur)];
           double d = (q - axis.front()).norm();

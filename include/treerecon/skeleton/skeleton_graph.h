@@ -37,12 +37,6 @@ struct FinishOptions {
   // A tip branch whose farthest node lies within spur_factor x (radius at its junction) +
   // spur_reach_steps x node_spacing of its parent's axis is a spur too, whatever its length.
   double spur_reach_steps = 1.0;
-  // On a parent thinner than spur_thin_parent_steps node spacings, the node-spacing parts of
-  // both limits shrink in proportion to its radius (0: off). Path-length bins split a ring of
-  // points into arcs (the spurs the limits are for) only where the ring is wide against the bin
-  // width; on thin branches the limits cut real twigs (dense TLS scans, issue #15: 10-20 cm
-  // twigs on 0.5-2 cm branches with 5 cm bins; docs/skeleton.md, post-processing 4).
-  double spur_thin_parent_steps = 0.75;
   int smooth_iterations = 3;
   // Rounds moving chain nodes across their tangent to their points' trimmed centroid; off by
   // default (measured: 0 rounds 0.886 / 0.894 recall / precision on the 80k synthetic tree,
