@@ -51,8 +51,8 @@ struct ViewGrowRequest {
   std::uint64_t seed = 1;
 };
 // Grows a tree in `volume` and writes it to `output` (.glb), in place of the library's
-// tree_from_volume (pipeline.h), which the server calls when none is set (tests stand in a
-// stub); `mask` is the silhouette when the volume was built from a photo or mask.
+// tree_from_volume (pipeline.h), which the server calls when none is set (tests pass a light
+// stand-in); `mask` is the silhouette when the volume was built from a photo or mask.
 using ViewGrowFunction = std::function<void(const Volume& volume, const std::optional<Mask>& mask,
                                             const std::string& source, const ViewGrowRequest& request,
                                             const std::string& output, Progress& progress, Report& report)>;
